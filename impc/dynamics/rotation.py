@@ -62,20 +62,44 @@ def matrix_to_quat(R: Tensor) -> Tensor:
     # Four candidate quaternions, each well conditioned when its pivot is the largest.
     s0 = torch.sqrt(torch.clamp(1 + tr, min=1e-12)) * 2
     q0 = torch.stack(
-        (0.25 * s0, (R[..., 2, 1] - R[..., 1, 2]) / s0, (R[..., 0, 2] - R[..., 2, 0]) / s0,
-         (R[..., 1, 0] - R[..., 0, 1]) / s0), -1)
+        (
+            0.25 * s0,
+            (R[..., 2, 1] - R[..., 1, 2]) / s0,
+            (R[..., 0, 2] - R[..., 2, 0]) / s0,
+            (R[..., 1, 0] - R[..., 0, 1]) / s0,
+        ),
+        -1,
+    )
     s1 = torch.sqrt(torch.clamp(1 + m00 - m11 - m22, min=1e-12)) * 2
     q1 = torch.stack(
-        ((R[..., 2, 1] - R[..., 1, 2]) / s1, 0.25 * s1, (R[..., 0, 1] + R[..., 1, 0]) / s1,
-         (R[..., 0, 2] + R[..., 2, 0]) / s1), -1)
+        (
+            (R[..., 2, 1] - R[..., 1, 2]) / s1,
+            0.25 * s1,
+            (R[..., 0, 1] + R[..., 1, 0]) / s1,
+            (R[..., 0, 2] + R[..., 2, 0]) / s1,
+        ),
+        -1,
+    )
     s2 = torch.sqrt(torch.clamp(1 + m11 - m00 - m22, min=1e-12)) * 2
     q2 = torch.stack(
-        ((R[..., 0, 2] - R[..., 2, 0]) / s2, (R[..., 0, 1] + R[..., 1, 0]) / s2, 0.25 * s2,
-         (R[..., 1, 2] + R[..., 2, 1]) / s2), -1)
+        (
+            (R[..., 0, 2] - R[..., 2, 0]) / s2,
+            (R[..., 0, 1] + R[..., 1, 0]) / s2,
+            0.25 * s2,
+            (R[..., 1, 2] + R[..., 2, 1]) / s2,
+        ),
+        -1,
+    )
     s3 = torch.sqrt(torch.clamp(1 + m22 - m00 - m11, min=1e-12)) * 2
     q3 = torch.stack(
-        ((R[..., 1, 0] - R[..., 0, 1]) / s3, (R[..., 0, 2] + R[..., 2, 0]) / s3,
-         (R[..., 1, 2] + R[..., 2, 1]) / s3, 0.25 * s3), -1)
+        (
+            (R[..., 1, 0] - R[..., 0, 1]) / s3,
+            (R[..., 0, 2] + R[..., 2, 0]) / s3,
+            (R[..., 1, 2] + R[..., 2, 1]) / s3,
+            0.25 * s3,
+        ),
+        -1,
+    )
     allq = torch.stack((q0, q1, q2, q3), -2)
     q = torch.gather(allq, -2, idx.unsqueeze(-1).expand(*idx.shape[:-1], 1, 4)).squeeze(-2)
     q = q / q.norm(dim=-1, keepdim=True)
@@ -128,7 +152,9 @@ def so3_exp(phi: Tensor) -> Tensor:
     theta = torch.sqrt(torch.clamp(theta2, min=1e-30))
     small = theta2 < 1e-8
     a = torch.where(small, 1 - theta2 / 6 + theta2 * theta2 / 120, torch.sin(theta) / theta)
-    b = torch.where(small, 0.5 - theta2 / 24 + theta2 * theta2 / 720, (1 - torch.cos(theta)) / theta2)
+    b = torch.where(
+        small, 0.5 - theta2 / 24 + theta2 * theta2 / 720, (1 - torch.cos(theta)) / theta2
+    )
     K = hat(phi)
     eye = torch.eye(3, dtype=phi.dtype, device=phi.device).expand_as(K)
     return eye + a * K + b * (K @ K)
@@ -146,7 +172,9 @@ def quat_to_rotvec(q: Tensor) -> Tensor:
     v = q[..., 1:]
     s = v.norm(dim=-1, keepdim=True)
     angle = 2 * torch.atan2(s, w)
-    scale = torch.where(s > 1e-12, angle / torch.clamp(s, min=1e-12), 2.0 / torch.clamp(w, min=1e-12))
+    scale = torch.where(
+        s > 1e-12, angle / torch.clamp(s, min=1e-12), 2.0 / torch.clamp(w, min=1e-12)
+    )
     return v * scale
 
 

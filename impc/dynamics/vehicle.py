@@ -109,7 +109,10 @@ class VehicleParams:
 
     def scaled(self, mass_factor: float, inertia_factor: float) -> VehicleParams:
         """Return a copy with mass and inertia multiplied (e.g. 1.5 for a +50 % guess)."""
-        inertia = tuple(tuple(v * inertia_factor for v in row) for row in self.inertia_kgm2)
+        inertia = tuple(
+            (r[0] * inertia_factor, r[1] * inertia_factor, r[2] * inertia_factor)
+            for r in self.inertia_kgm2
+        )
         return VehicleParams(
             mass_kg=self.mass_kg * mass_factor,
             inertia_kgm2=inertia,
