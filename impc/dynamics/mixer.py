@@ -54,7 +54,8 @@ class Mixer:
 
     def to_rotors(self, wrench: Tensor) -> Tensor:
         """``[T, τ]`` (..., 4) -> rotor thrusts (..., 4) N (unsaturated)."""
-        return wrench @ self.inverse.to(wrench.dtype).T
+        out: Tensor = wrench @ self.inverse.to(wrench.dtype).T
+        return out
 
     def saturate(self, wrench: Tensor) -> Tensor:
         """The ``[T, τ]`` the rotors actually deliver: per-rotor thrust clipped to its limits."""
