@@ -37,6 +37,20 @@ def mixer_matrix(vehicle: VehicleParams, dtype: torch.dtype = torch.float64) -> 
     return torch.tensor(rows, dtype=dtype)
 
 
+def _apply(matrix: Tensor, x: Tensor) -> Tensor:
+    """``matrix @ x`` over the last axis, as explicit elementwise sums.
+
+    Batched ``@`` may pick a different BLAS kernel for a different batch size and round
+    differently; this form gives every row the same arithmetic, whatever the batch.
+    """
+    # matrix: (4, 4); x: (..., 4)
+    m = matrix.to(x.dtype)
+    out = x[..., 0:1] * m[:, 0]
+    for j in range(1, m.shape[1]):
+        out = out + x[..., j : j + 1] * m[:, j]
+    return out
+
+
 class Mixer:
     """Maps rotor thrusts to ``[T, τ]`` and back, and saturates what the rotors can deliver."""
 
@@ -49,13 +63,11 @@ class Mixer:
 
     def to_wrench(self, rotor_thrust_n: Tensor) -> Tensor:
         """Rotor thrusts (..., 4) N -> ``[T, τ]`` (..., 4)."""
-        out: Tensor = rotor_thrust_n @ self.matrix.to(rotor_thrust_n.dtype).T
-        return out
+        return _apply(self.matrix, rotor_thrust_n)
 
     def to_rotors(self, wrench: Tensor) -> Tensor:
         """``[T, τ]`` (..., 4) -> rotor thrusts (..., 4) N (unsaturated)."""
-        out: Tensor = wrench @ self.inverse.to(wrench.dtype).T
-        return out
+        return _apply(self.inverse, wrench)
 
     def saturate(self, wrench: Tensor) -> Tensor:
         """The ``[T, τ]`` the rotors actually deliver: per-rotor thrust clipped to its limits."""
