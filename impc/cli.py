@@ -2,9 +2,18 @@
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
+from pathlib import Path
+from typing import Annotated, ParamSpec, TypeVar
+
 import typer
 
 import impc
+from impc.errors import ImpcError
+
+P = ParamSpec("P")
+R = TypeVar("R")
 
 app = typer.Typer(
     name="impc-pipeline",
@@ -19,10 +28,71 @@ def _main() -> None:
     """Imperative MPC pipeline (He, Qiu, Geng, L4DC 2025), offline from flight logs."""
 
 
+def user_errors(fn: Callable[P, R]) -> Callable[P, R]:
+    """Turn an :class:`ImpcError` into ``error: <message>`` on stderr and exit code 1."""
+
+    @functools.wraps(fn)
+    def wrapper(*args: P.args, **kwargs: P.kwargs) -> R:
+        try:
+            return fn(*args, **kwargs)
+        except ImpcError as err:
+            typer.echo(f"error: {err}", err=True)
+            raise typer.Exit(1) from None
+
+    return wrapper
+
+
 @app.command()
 def version() -> None:
     """Print the package version."""
     typer.echo(impc.__version__)
+
+
+@app.command()
+@user_errors
+def ingest(
+    file: Annotated[
+        Path | None, typer.Argument(help="one log to ingest; omitted: every source in sources.yaml")
+    ] = None,
+    kind: Annotated[str | None, typer.Option(help="with FILE: ros1, ros2 or ulog")] = None,
+    out: Annotated[Path | None, typer.Option(help="with FILE: the flight folder to write")] = None,
+    topic: Annotated[
+        list[str] | None, typer.Option(help="with FILE: SOURCE_TOPIC=SCHEMA_TOPIC, repeatable")
+    ] = None,
+    select: Annotated[str, typer.Option(help="with FILE: all, armed or in_air")] = "all",
+    params: Annotated[Path, typer.Option(help="params file")] = Path("pipeline/params.yaml"),
+    set_: Annotated[
+        list[str] | None, typer.Option("--set", help="override ingest.KEY=VALUE, repeatable")
+    ] = None,
+) -> None:
+    """Ingest real logs (ROS 1/2 bags, PX4 ULogs) into flight folders."""
+    from impc.errors import ConfigError
+    from impc.stages import ingest as stage
+
+    if file is None:
+        cfg, paths = stage.load_config(params, set_ or [])
+        for done in stage.run(cfg, paths, Path.cwd()):
+            typer.echo(f"wrote {done}")
+        return
+    if kind is None or out is None:
+        raise ConfigError("ingest FILE needs --kind and --out", file)
+    pairs = [t.split("=", 1) for t in topic or []]
+    if any(len(p) != 2 for p in pairs):
+        raise ConfigError("--topic takes SOURCE_TOPIC=SCHEMA_TOPIC", file)
+    topics = {a: b for a, b in pairs} or None
+    stage.ingest_file(file, kind, out, topics, select)  # type: ignore[arg-type]
+    typer.echo(f"wrote {out}")
+
+
+@app.command()
+@user_errors
+def inspect(path: Annotated[Path, typer.Argument(help="flight folder, bag or ULog")]) -> None:
+    """Print a table of a log's topics: types, counts, rates, duration, gaps."""
+    from rich.console import Console
+
+    from impc.ingest.inspect import inspect_log, render_summary
+
+    Console().print(render_summary(inspect_log(path)))
 
 
 if __name__ == "__main__":
