@@ -1,18 +1,22 @@
 """The closed-loop flight simulator: 1 kHz truth, 200 Hz IMU, 50 Hz control (ZOH).
 
-Per control period the controller sees the classic integrator's estimate x^I (or whatever
-estimator it carries), returns a wrench ``[T, τ]``; the mixer saturates it to what the
-rotors can deliver; the truth is integrated over the period with the paper's input noise
-(σ = 1e-4 N / N·m per 1 kHz step) and attitude noise (σ = 8.73e-2 rad/s² angular
-acceleration per 1 kHz step); the IMU samples the truth at 200 Hz. A flight whose tilt
-exceeds 60° or that reaches the ground is marked lost and frozen from then on.
+Per control period the controller sees the onboard estimate x^I (by default the classic
+strapdown integrator started from the true initial state), returns a wrench ``[T, τ]``; the
+mixer saturates it to what the rotors can deliver; the truth is integrated over the period
+with the paper's input noise (σ = 1e-4 N / N·m per 1 kHz step) and attitude noise
+(σ = 8.73e-2 rad/s² angular acceleration per 1 kHz step); the IMU samples the truth at
+200 Hz and feeds the estimator. A flight whose tilt exceeds 60° or that reaches the ground
+is marked lost and frozen from then on (its log ends there).
+
+:class:`Simulator` steps one control period at a time (the gymnasium environment uses it);
+:func:`fly` runs a whole batch under a :class:`Controller`.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
@@ -24,80 +28,13 @@ from impc.dynamics.mixer import Mixer
 from impc.dynamics.rotation import euler_to_quat, quat_to_matrix
 from impc.dynamics.vehicle import VehicleParams
 from impc.estimation.strapdown_fast import FastStrapdown
-from impc.sensors.imu import ImuModel, ImuNoiseParams
+from impc.sensors.imu import ImuModel
+from impc.sim.config import FlightSpec, SimConfig
 from impc.sim.rigid_body import STATE_SIZE, step_span
 from impc.sim.scenario import Scenario
-from impc.sim.wind import AeroParams
 
 F64 = npt.NDArray[np.float64]
 _NOISE_CHUNK_S = 1.0
-
-
-@dataclass(frozen=True)
-class SimConfig:
-    """Simulator settings.
-
-    Attributes:
-        physics_rate_hz: truth integration rate, Hz (paper: 1 kHz).
-        imu_rate_hz: IMU sample rate, Hz (paper: 200 Hz); must divide physics_rate_hz.
-        control_rate_hz: control rate, Hz (paper: 50 Hz); must divide imu_rate_hz.
-        control_noise_std: σ of the zero-mean Gaussian added to [T, τ] at each physics step,
-            N and N·m (paper: 1e-4).
-        attitude_noise_std_rad_s2: σ of the zero-mean Gaussian angular acceleration added at
-            each physics step, rad/s² (paper: 8.73e-2 "into the attitude at 1 kHz"; the paper
-            gives no unit, see docs/SIMULATOR.md for why it is an angular acceleration).
-        lost_tilt_deg: tilt beyond which a flight counts as lost control, degrees.
-        imu_unit_seed: seed of the IMU unit (its fixed part of the turn-on bias).
-        noise_free: switch every noise source off (IMU, input, attitude).
-        aero: drag parameters of the wind model.
-        imu: IMU noise parameters.
-    """
-
-    physics_rate_hz: float = 1000.0
-    imu_rate_hz: float = 200.0
-    control_rate_hz: float = 50.0
-    control_noise_std: float = 1e-4
-    attitude_noise_std_rad_s2: float = 8.73e-2
-    lost_tilt_deg: float = 60.0
-    imu_unit_seed: int = 0
-    noise_free: bool = False
-    aero: AeroParams = field(default_factory=AeroParams)
-    imu: ImuNoiseParams = field(default_factory=ImuNoiseParams)
-
-    def __post_init__(self) -> None:
-        for name in ("physics_rate_hz", "imu_rate_hz", "control_rate_hz"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v > 0):
-                raise ValueError(f"{name} must be positive, got {v}")
-        _ratio("imu_rate_hz", self.physics_rate_hz, self.imu_rate_hz)
-        _ratio("control_rate_hz", self.imu_rate_hz, self.control_rate_hz)
-        for name in ("control_noise_std", "attitude_noise_std_rad_s2"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"{name} must be finite and >= 0, got {v}")
-        if not 0 < self.lost_tilt_deg < 180:
-            raise ValueError(f"lost_tilt_deg must lie in (0, 180), got {self.lost_tilt_deg}")
-
-    @property
-    def physics_dt_s(self) -> float:
-        """Physics step, s."""
-        return 1.0 / self.physics_rate_hz
-
-    @property
-    def steps_per_imu(self) -> int:
-        """Physics steps per IMU sample."""
-        return round(self.physics_rate_hz / self.imu_rate_hz)
-
-    @property
-    def imu_per_control(self) -> int:
-        """IMU samples per control period."""
-        return round(self.imu_rate_hz / self.control_rate_hz)
-
-
-def _ratio(name: str, fast: float, slow: float) -> None:
-    r = fast / slow
-    if abs(r - round(r)) > 1e-9 or round(r) < 1:
-        raise ValueError(f"{name}: {slow} Hz does not divide {fast} Hz")
 
 
 class Controller(Protocol):
@@ -110,12 +47,18 @@ class Controller(Protocol):
         """Wrench ``[T, τ]`` (B, 4) for estimates ``x_est`` (B, 12) at time ``t_s``."""
 
 
-@dataclass(frozen=True)
-class FlightSpec:
-    """One flight to fly: a scenario and its seed (DESIGN §2: one seed per flight)."""
+class Estimator(Protocol):
+    """Onboard state estimator fed with raw IMU samples, read at the control rate."""
 
-    scenario: Scenario
-    seed: int
+    def update_block(self, gyro: F64, accel: F64, dt_s: float) -> None:
+        """Consume (B, n, 3) gyro (rad/s) and accelerometer (m/s²) samples."""
+
+    def state12(self) -> F64:
+        """Current estimate (B, 12) in the DESIGN §2 layout."""
+
+
+EstimatorFactory = Callable[[F64, F64, F64], Estimator]
+"""Builds an estimator from the true initial (R0 (B,3,3), v0 (B,3), p0 (B,3))."""
 
 
 @dataclass
@@ -154,17 +97,175 @@ def initial_state(scenario: Scenario) -> F64:
     return s
 
 
+def _seed_of(seed: int, stream: int) -> int:
+    return int(np.random.SeedSequence([seed, stream]).generate_state(1)[0])
+
+
+class Simulator:
+    """B flights stepped together, one control period per :meth:`step`.
+
+    Each flight's randomness comes only from its seed (physics noise: stream 0, IMU: stream
+    1), and every per-flight computation is batch invariant, so a flight in a batch equals
+    the same flight alone, bit for bit.
+
+    Args:
+        flights: the flights; all with the same ``scenario.duration_s``.
+        vehicle: the true vehicle.
+        config: simulator settings.
+        estimator: builds the onboard estimator (default: the classic strapdown integrator).
+    """
+
+    def __init__(
+        self,
+        flights: Sequence[FlightSpec],
+        vehicle: VehicleParams,
+        config: SimConfig | None = None,
+        estimator: EstimatorFactory | None = None,
+    ) -> None:
+        cfg = config or SimConfig()
+        if not flights:
+            raise ValueError("flights: nothing to fly")
+        durations = {f.scenario.duration_s for f in flights}
+        if len(durations) != 1:
+            raise ValueError(f"flights: a batch must share one duration, got {sorted(durations)}")
+        self.cfg, self.vehicle, self.flights = cfg, vehicle, list(flights)
+        B = self.batch_size = len(flights)
+        self.duration_s = durations.pop()
+        self.n_ctrl = round(self.duration_s * cfg.control_rate_hz)
+        self.k = 0
+        self._spc = cfg.steps_per_imu * cfg.imu_per_control  # physics steps per period
+        n_imu = self.n_ctrl * cfg.imu_per_control
+        self._mixer = Mixer(vehicle)
+        self._J = np.asarray(vehicle.inertia_kgm2, dtype=np.float64)
+        self._Jinv: F64 = np.linalg.inv(self._J).astype(np.float64)
+        self._cop = np.asarray(cfg.aero.cop_offset_m, dtype=np.float64)
+        self.state = np.stack([initial_state(f.scenario) for f in flights])
+        self._wind_w = np.zeros((B, 3))
+        self._wind_on = np.zeros((B, 2))
+        for b, f in enumerate(flights):
+            prof = f.scenario.wind.profile()
+            self._wind_on[b] = prof.window_s(self.duration_s)
+            self._wind_w[b] = prof.velocity_w(f.scenario.initial_euler_rad[2])
+        self._rngs = [np.random.default_rng(_seed_of(f.seed, 0)) for f in flights]
+        gens = [torch.Generator().manual_seed(_seed_of(f.seed, 1)) for f in flights]
+        self.imu = ImuModel(
+            cfg.imu, gens, cfg.imu_unit_seed, rate_hz=cfg.imu_rate_hz, noise_free=cfg.noise_free
+        )
+        R0 = quat_to_matrix(torch.from_numpy(self.state[:, 6:10])).numpy()
+        make = estimator or (lambda R, v, p: FastStrapdown(R, v, p, vehicle.gravity_m_s2))
+        self.estimator = make(R0, self.state[:, 3:6].copy(), self.state[:, 0:3].copy())
+        self.gt = np.empty((B, n_imu + 1, STATE_SIZE))
+        self.gt[:, 0] = self.state
+        self.gyro = np.empty((B, n_imu, 3))
+        self.accel = np.empty((B, n_imu, 3))
+        self.est_log = np.empty((B, self.n_ctrl, 12))
+        self.ctrl_log = np.empty((B, self.n_ctrl, 4))
+        self.dist = np.empty((B, n_imu, 6))
+        self.alive = np.ones(B, dtype=np.bool_)
+        self.lost_time_s = np.full(B, np.nan)
+        self._chunk = round(_NOISE_CHUNK_S * cfg.physics_rate_hz)
+        self._noise_u = np.zeros((B, self._chunk, 4))
+        self._noise_w = np.zeros((B, self._chunk, 3))
+        self._x_est = self.estimator.state12()
+
+    @property
+    def t_s(self) -> float:
+        """Time of the current control step, s."""
+        return self.k / self.cfg.control_rate_hz
+
+    @property
+    def done(self) -> bool:
+        """Whether the flight duration has been flown."""
+        return self.k >= self.n_ctrl
+
+    def estimate(self) -> F64:
+        """Onboard estimate (B, 12) at the current control step (lost flights: hover, 0)."""
+        return np.where(self.alive[:, None], self._x_est, 0.0)
+
+    def step(self, wrench_cmd: F64) -> F64:
+        """Apply a wrench command (B, 4) for one control period; return what was applied."""
+        cfg, k, B = self.cfg, self.k, self.batch_size
+        if self.done:
+            raise RuntimeError("step: the flight duration has already been flown")
+        if wrench_cmd.shape != (B, 4) or not np.isfinite(wrench_cmd).all():
+            raise ValueError(
+                f"wrench_cmd: need finite (B={B}, 4) values at t = {self.t_s:.3f} s, "
+                f"got shape {wrench_cmd.shape}"
+            )
+        step0 = k * self._spc
+        off = step0 % self._chunk
+        if off == 0 and not cfg.noise_free:
+            for b, rng in enumerate(self._rngs):
+                self._noise_u[b] = cfg.control_noise_std * rng.standard_normal((self._chunk, 4))
+                self._noise_w[b] = cfg.attitude_noise_std_rad_s2 * rng.standard_normal(
+                    (self._chunk, 3)
+                )
+        u = self._mixer.saturate(torch.from_numpy(np.ascontiguousarray(wrench_cmd))).numpy()
+        u[~self.alive] = (self.vehicle.hover_thrust_n, 0.0, 0.0, 0.0)
+        self.est_log[:, k] = self._x_est
+        self.ctrl_log[:, k] = u
+        n_rec = cfg.imu_per_control
+        rec_s = np.empty((B, n_rec, STATE_SIZE))
+        rec_f = np.empty((B, n_rec, 3))
+        rec_d = np.empty((B, n_rec, 6))
+        v = self.vehicle
+        step_span(
+            self.state, u, step0, self._spc, cfg.physics_dt_s, v.mass_kg, self._J, self._Jinv,
+            v.gravity_m_s2, cfg.aero.drag_gain_kg_m, self._cop, self._wind_w, self._wind_on,
+            self._noise_u[:, off : off + self._spc], self._noise_w[:, off : off + self._spc],
+            self.alive, cfg.steps_per_imu, rec_s, rec_f, rec_d,
+        )  # fmt: skip
+        i0, i1 = k * n_rec, (k + 1) * n_rec
+        g_meas, a_meas = self.imu.measure_sequence(
+            torch.from_numpy(np.ascontiguousarray(rec_s[:, :, 10:13])), torch.from_numpy(rec_f)
+        )
+        self.gyro[:, i0:i1] = g_meas.numpy()
+        self.accel[:, i0:i1] = a_meas.numpy()
+        self.estimator.update_block(self.gyro[:, i0:i1], self.accel[:, i0:i1], 1 / cfg.imu_rate_hz)
+        self._x_est = self.estimator.state12()
+        self.gt[:, i0 + 1 : i1 + 1] = rec_s
+        self.dist[:, i0:i1] = rec_d
+        q = self.state[:, 6:10]
+        cos_tilt = 1.0 - 2.0 * (q[:, 1] ** 2 + q[:, 2] ** 2)
+        newly = self.alive & (
+            (cos_tilt < math.cos(math.radians(cfg.lost_tilt_deg))) | (self.state[:, 2] <= 0.0)
+        )
+        self.lost_time_s[newly] = (k + 1) / cfg.control_rate_hz
+        self.alive &= ~newly
+        self.k += 1
+        return u
+
+    def result(self) -> SimResult:
+        """The recording so far (complete once :attr:`done`)."""
+        cfg = self.cfg
+        n_imu = self.k * cfg.imu_per_control
+        t_gt = np.arange(n_imu + 1, dtype=np.int64) * round(1e9 / cfg.imu_rate_hz)
+        return SimResult(
+            t_gt_ns=t_gt,
+            t_imu_ns=t_gt[1:].copy(),
+            t_ctrl_ns=np.arange(self.k, dtype=np.int64) * round(1e9 / cfg.control_rate_hz),
+            gt_state=self.gt[:, : n_imu + 1].copy(),
+            gyro_rad_s=self.gyro[:, :n_imu].copy(),
+            accel_m_s2=self.accel[:, :n_imu].copy(),
+            estimate=self.est_log[:, : self.k].copy(),
+            control=self.ctrl_log[:, : self.k].copy(),
+            disturbance=self.dist[:, :n_imu].copy(),
+            lost=~self.alive,
+            lost_time_s=self.lost_time_s.copy(),
+            gyro_cov=self.imu.gyro_cov.numpy(),
+            accel_cov=self.imu.accel_cov.numpy(),
+        )
+
+
 def fly(
     flights: Sequence[FlightSpec],
     controller: Controller,
     vehicle: VehicleParams,
     config: SimConfig | None = None,
     progress: Callable[[int], None] | None = None,
+    estimator: EstimatorFactory | None = None,
 ) -> SimResult:
-    """Fly ``flights`` together (one batch) closed loop and record them.
-
-    All flights of a batch share a duration. Each flight's randomness comes only from its
-    seed, so a flight flown in a batch equals the same flight flown alone, bit for bit.
+    """Fly ``flights`` together (one batch) closed loop under ``controller`` and record them.
 
     Args:
         flights: the flights; all with the same ``scenario.duration_s``.
@@ -172,119 +273,26 @@ def fly(
         vehicle: the true vehicle.
         config: simulator settings.
         progress: called with the number of control periods done, after each period.
+        estimator: builds the onboard estimator (default: classic strapdown integrator).
     """
-    cfg = config or SimConfig()
-    if not flights:
-        raise ValueError("flights: nothing to fly")
-    durations = {f.scenario.duration_s for f in flights}
-    if len(durations) != 1:
-        raise ValueError(f"flights: one batch must share a duration, got {sorted(durations)}")
-    B = len(flights)
-    duration_s = durations.pop()
-    n_ctrl = round(duration_s * cfg.control_rate_hz)
-    spc = cfg.steps_per_imu * cfg.imu_per_control  # physics steps per control period
-    n_imu = n_ctrl * cfg.imu_per_control
-    dt = cfg.physics_dt_s
-
-    mixer = Mixer(vehicle)
-    J = np.asarray(vehicle.inertia_kgm2, dtype=np.float64)
-    Jinv: F64 = np.linalg.inv(J).astype(np.float64)
-    cop = np.asarray(cfg.aero.cop_offset_m, dtype=np.float64)
-
-    state = np.stack([initial_state(f.scenario) for f in flights])
-    wind_w = np.zeros((B, 3))
-    wind_on = np.zeros((B, 2))
-    for b, f in enumerate(flights):
-        prof = f.scenario.wind.profile()
-        wind_on[b] = prof.window_s(duration_s)
-        wind_w[b] = prof.velocity_w(f.scenario.initial_euler_rad[2])
-    rngs = [np.random.default_rng(np.random.SeedSequence([f.seed, 0])) for f in flights]
-    gens = [
-        torch.Generator().manual_seed(int(np.random.SeedSequence([f.seed, 1]).generate_state(1)[0]))
-        for f in flights
-    ]
-    imu = ImuModel(cfg.imu, rate_hz=cfg.imu_rate_hz, generators=gens,
-                   unit_seed=cfg.imu_unit_seed, noise_free=cfg.noise_free)  # fmt: skip
-    R0 = quat_to_matrix(torch.from_numpy(state[:, 6:10])).numpy()
-    est = FastStrapdown(R0, state[:, 3:6], state[:, 0:3], vehicle.gravity_m_s2)
-    controller.reset(B)
-
-    gt = np.empty((B, n_imu + 1, STATE_SIZE))
-    gt[:, 0] = state
-    gyro = np.empty((B, n_imu, 3))
-    accel = np.empty((B, n_imu, 3))
-    est_log = np.empty((B, n_ctrl, 12))
-    ctrl_log = np.empty((B, n_ctrl, 4))
-    dist = np.empty((B, n_imu, 6))
-    alive = np.ones(B, dtype=np.bool_)
-    lost_t = np.full(B, np.nan)
-    cos_lost = math.cos(math.radians(cfg.lost_tilt_deg))
-    hover = np.array([vehicle.hover_thrust_n, 0.0, 0.0, 0.0])
-    chunk = round(_NOISE_CHUNK_S * cfg.physics_rate_hz)
-    noise_u = np.zeros((B, chunk, 4))
-    noise_w = np.zeros((B, chunk, 3))
-    rec_s = np.empty((B, cfg.imu_per_control, STATE_SIZE))
-    rec_f = np.empty((B, cfg.imu_per_control, 3))
-    rec_d = np.empty((B, cfg.imu_per_control, 6))
-    for k in range(n_ctrl):
-        step0 = k * spc
-        if step0 % chunk == 0 and not cfg.noise_free:
-            for b, rng in enumerate(rngs):
-                noise_u[b] = cfg.control_noise_std * rng.standard_normal((chunk, 4))
-                noise_w[b] = cfg.attitude_noise_std_rad_s2 * rng.standard_normal((chunk, 3))
-        x_est = est.state12()
-        est_log[:, k] = x_est
-        x_in = np.where(alive[:, None], x_est, 0.0)
-        u_cmd = controller(k / cfg.control_rate_hz, torch.from_numpy(x_in))
-        if not torch.isfinite(u_cmd).all():
-            raise ValueError(
-                f"controller returned a non-finite command at t = {k / cfg.control_rate_hz:.3f} s"
-            )
-        u_sat = mixer.saturate(u_cmd.detach().to(torch.float64)).numpy()
-        u_sat[~alive] = hover
-        ctrl_log[:, k] = u_sat
-        off = step0 % chunk
-        step_span(
-            state, u_sat, step0, spc, dt, vehicle.mass_kg, J, Jinv, vehicle.gravity_m_s2,
-            cfg.aero.drag_gain_kg_m, cop, wind_w, wind_on, noise_u[:, off : off + spc],
-            noise_w[:, off : off + spc], alive, cfg.steps_per_imu, rec_s, rec_f, rec_d,
-        )  # fmt: skip
-        i0 = k * cfg.imu_per_control
-        i1 = i0 + cfg.imu_per_control
-        g_meas, a_meas = imu.measure_sequence(
-            torch.from_numpy(rec_s[:, :, 10:13].copy()), torch.from_numpy(rec_f)
-        )
-        gyro[:, i0:i1] = g_meas.numpy()
-        accel[:, i0:i1] = a_meas.numpy()
-        est.update_block(gyro[:, i0:i1], accel[:, i0:i1], 1.0 / cfg.imu_rate_hz)
-        gt[:, i0 + 1 : i0 + 1 + cfg.imu_per_control] = rec_s
-        dist[:, i0 : i0 + cfg.imu_per_control] = rec_d
-        q = state[:, 6:10]
-        cos_tilt = 1.0 - 2.0 * (q[:, 1] ** 2 + q[:, 2] ** 2)
-        newly = alive & ((cos_tilt < cos_lost) | (state[:, 2] <= 0.0))
-        lost_t[newly] = (k + 1) / cfg.control_rate_hz
-        alive &= ~newly
+    sim = Simulator(flights, vehicle, config, estimator)
+    controller.reset(sim.batch_size)
+    while not sim.done:
+        u = controller(sim.t_s, torch.from_numpy(sim.estimate()))
+        sim.step(u.detach().to(torch.float64).numpy())
         if progress is not None:
-            progress(k + 1)
-
-    imu_dt_ns = round(1e9 / cfg.imu_rate_hz)
-    ctrl_dt_ns = round(1e9 / cfg.control_rate_hz)
-    t_gt = np.arange(n_imu + 1, dtype=np.int64) * imu_dt_ns
-    return SimResult(
-        t_gt_ns=t_gt,
-        t_imu_ns=t_gt[1:].copy(),
-        t_ctrl_ns=np.arange(n_ctrl, dtype=np.int64) * ctrl_dt_ns,
-        gt_state=gt,
-        gyro_rad_s=gyro,
-        accel_m_s2=accel,
-        estimate=est_log,
-        control=ctrl_log,
-        disturbance=dist,
-        lost=~alive,
-        lost_time_s=lost_t,
-        gyro_cov=imu.gyro_cov.numpy(),
-        accel_cov=imu.accel_cov.numpy(),
-    )
+            progress(sim.k)
+    return sim.result()
 
 
-__all__ = ["Controller", "FlightSpec", "SimConfig", "SimResult", "fly", "initial_state"]
+__all__ = [
+    "Controller",
+    "Estimator",
+    "EstimatorFactory",
+    "FlightSpec",
+    "SimConfig",
+    "SimResult",
+    "Simulator",
+    "fly",
+    "initial_state",
+]
