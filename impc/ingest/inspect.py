@@ -1,0 +1,141 @@
+"""Summarise any supported log (our flights, ROS 1/2 bags, PX4 ULogs) as a rich table.
+
+Per topic: message type, count, median rate (Hz), duration (s) and gaps (steps longer than
+2.5 median steps, with the longest). Bag times are receive times (no deserialisation, so
+any message type works); ULog times are each message's ``timestamp``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from pyulog import ULog
+from rich.table import Table
+from rosbags.highlevel import AnyReader
+
+from impc.errors import LogError
+from impc.ingest.kind import detect_kind
+from impc.ingest.quality import assess
+from impc.ingest.record import I64
+from impc.ingest.sources import QualityConfig
+
+
+@dataclass(frozen=True)
+class TopicSummary:
+    """One topic of a log: counts in messages, rate in Hz, times in s."""
+
+    topic: str
+    msgtype: str
+    count: int
+    rate_hz: float
+    duration_s: float
+    gaps: int
+    max_gap_s: float
+
+
+@dataclass(frozen=True)
+class LogSummary:
+    """A whole log: its kind, span (s) and topics."""
+
+    path: Path
+    kind: str
+    duration_s: float
+    topics: tuple[TopicSummary, ...]
+
+
+def _summary(topic: str, msgtype: str, t_ns: I64) -> TopicSummary:
+    rep = assess(t_ns, int(t_ns.min()) if len(t_ns) else 0, QualityConfig())
+    gaps = rep.get("gaps", {})
+    return TopicSummary(
+        topic=topic,
+        msgtype=msgtype,
+        count=int(rep["count"]),
+        rate_hz=float(rep.get("rate_hz", 0.0)),
+        duration_s=float(rep.get("duration_s", 0.0)),
+        gaps=int(gaps.get("count", 0)),
+        max_gap_s=float(gaps.get("max_s", 0.0)),
+    )
+
+
+def _ulog(path: Path) -> list[tuple[str, str, I64]]:
+    try:
+        with contextlib.redirect_stdout(io.StringIO()):
+            ulog = ULog(str(path))
+    except Exception as exc:  # third-party parser over untrusted bytes
+        raise LogError(f"not a readable ULog ({type(exc).__name__}: {exc})", path) from None
+    return [
+        (
+            d.name if d.multi_id == 0 else f"{d.name}[{d.multi_id}]",
+            "ulog",
+            np.asarray(d.data["timestamp"], dtype=np.int64) * 1000,
+        )
+        for d in ulog.data_list
+    ]
+
+
+def _bag(path: Path) -> list[tuple[str, str, I64]]:
+    try:
+        with AnyReader([path]) as reader:
+            times: dict[int, list[int]] = {c.id: [] for c in reader.connections}
+            for conn, t, _ in reader.messages():
+                times[conn.id].append(t)
+            return [
+                (c.topic, c.msgtype, np.asarray(times[c.id], dtype=np.int64))
+                for c in reader.connections
+            ]
+    except Exception as exc:  # third-party reader over untrusted bytes
+        raise LogError(f"not a readable bag ({type(exc).__name__}: {exc})", path) from None
+
+
+def inspect_log(path: Path) -> LogSummary:
+    """Read ``path`` (kind detected from its content) and summarise every topic.
+
+    Raises:
+        LogError: Missing, unrecognised or unreadable file.
+    """
+    path = Path(path)
+    kind = detect_kind(path)
+    if kind is None:
+        raise LogError("unrecognised log format (not ULog, ROS 1 bag, MCAP or .db3)", path)
+    rows = _ulog(path) if kind == "ulog" else _bag(path)
+    stamps = [t for _, _, t in rows if len(t)]
+    span = 0.0
+    if stamps:
+        span = (max(int(t.max()) for t in stamps) - min(int(t.min()) for t in stamps)) * 1e-9
+    topics = tuple(sorted((_summary(*r) for r in rows if len(r[2])), key=lambda s: s.topic))
+    return LogSummary(path=path, kind=kind, duration_s=round(span, 3), topics=topics)
+
+
+def render_summary(summary: LogSummary) -> Table:
+    """The summary as a rich table (one row per topic)."""
+    table = Table(
+        title=f"{summary.path} ({summary.kind}, {summary.duration_s:.3f} s)", title_justify="left"
+    )
+    for name, justify in (
+        ("topic", "left"),
+        ("type", "left"),
+        ("count", "right"),
+        ("rate Hz", "right"),
+        ("duration s", "right"),
+        ("gaps", "right"),
+        ("max gap s", "right"),
+    ):
+        table.add_column(name, justify=justify, overflow="fold")  # type: ignore[arg-type]
+    for s in summary.topics:
+        table.add_row(
+            s.topic,
+            s.msgtype,
+            str(s.count),
+            f"{s.rate_hz:.1f}",
+            f"{s.duration_s:.3f}",
+            str(s.gaps),
+            f"{s.max_gap_s:.3f}",
+        )
+    return table
+
+
+__all__ = ["LogSummary", "TopicSummary", "inspect_log", "render_summary"]
