@@ -7,10 +7,11 @@ from impc.sensors.allan import (
     bias_instability,
     cluster_sizes,
     gauss_markov_allan_variance,
+    gm_sigma_for_floor,
     random_walk_coefficient,
     white_allan_variance,
 )
-from impc.sensors.imu import ImuModel, ImuNoiseParams, gm_sigma_for_floor, specific_force
+from impc.sensors.imu import ImuModel, ImuNoiseParams, specific_force
 
 __all__ = [
     "FLICKER_FLOOR_FACTOR",
