@@ -86,6 +86,45 @@ def ingest(
 
 @app.command()
 @user_errors
+def simulate(
+    scenario: Annotated[
+        Path | None,
+        typer.Option(
+            help="scenario YAML (e.g. pipeline/scenarios/step_20.yaml); default: 20° on"
+            " all three axes, then hover"
+        ),
+    ] = None,
+    seed: Annotated[int, typer.Option(help="flight seed (noise, IMU biases)")] = 0,
+    controller: Annotated[str, typer.Option(help="pd or mpc")] = "pd",
+    figure: Annotated[Path, typer.Option(help="PNG of attitude vs time")] = Path("simulate.png"),
+    noise_free: Annotated[bool, typer.Option(help="switch all noise off")] = False,
+) -> None:
+    """Fly one scenario closed loop; print settling time, RMSE, SSE; plot attitude vs time."""
+    from rich.console import Console
+    from rich.table import Table
+
+    from impc.errors import ConfigError
+    from impc.stages import simulate as stage
+
+    try:
+        kind = stage.ControllerKind(controller)
+    except ValueError:
+        raise ConfigError(f"--controller must be pd or mpc, got {controller!r}") from None
+    res = stage.run(scenario, seed, kind, figure, noise_free)
+    m = res.metrics
+    table = Table(title=f"{res.scenario.name} ({kind.value}, seed {seed})")
+    for col in ("ST (s)", "RMSE (°)", "RMSE after ST (°)", "SSE (°)", "IMU (1e-3 rad)", "lost"):
+        table.add_column(col, justify="right")
+    table.add_row(
+        f"{m.settling_time_s:.3f}", f"{m.rmse_deg:.3f}", f"{m.rmse_after_settle_deg:.3f}",
+        f"{m.sse_deg:.3f}", f"{1e3 * m.imu_rmse_rad:.2f}", str(m.lost_control),
+    )  # fmt: skip
+    Console().print(table)
+    typer.echo(f"figure: {res.figure}")
+
+
+@app.command()
+@user_errors
 def inspect(path: Annotated[Path, typer.Argument(help="flight folder, bag or ULog")]) -> None:
     """Print a table of a log's topics: types, counts, rates, duration, gaps."""
     from rich.console import Console

@@ -170,7 +170,7 @@ def specific_force(R_wb: Tensor, accel_w: Tensor, gravity_m_s2: float = GRAVITY_
 
 
 class ImuModel:
-    """A batch of B flights of one IMU unit, each flight with its own ``torch.Generator``.
+    """A batch of B flights of one IMU unit, each flight with its own ``numpy.random.Generator``.
 
     Args:
         params: Noise parameters.
@@ -188,7 +188,7 @@ class ImuModel:
     def __init__(
         self,
         params: ImuNoiseParams,
-        generators: Sequence[torch.Generator],
+        generators: Sequence[np.random.Generator],
         unit_seed: int,
         *,
         rate_hz: float = 200.0,
@@ -223,7 +223,7 @@ class ImuModel:
         salted = int(
             np.random.SeedSequence([_UNIT_SALT, unit_seed]).generate_state(1, np.uint64)[0]
         )
-        unit = torch.randn(6, generator=torch.Generator().manual_seed(salted), dtype=f64)
+        unit = torch.from_numpy(np.random.default_rng(salted).standard_normal(6))
         scale = torch.tensor(
             [p.gyro_turn_on_bias_rad_s] * 3 + [p.accel_turn_on_bias_m_s2] * 3, dtype=f64
         )
@@ -232,7 +232,7 @@ class ImuModel:
         if noise_free:
             start = torch.zeros(len(self._gens), 12, dtype=f64)
         else:
-            start = torch.stack([torch.randn(12, generator=g, dtype=f64) for g in self._gens])
+            start = torch.from_numpy(np.stack([g.standard_normal(12) for g in self._gens]))
         self._turn_on = (
             self._unit_bias + math.sqrt(1.0 - p.turn_on_unit_fraction) * scale * (start[:, :6])
         )  # (B, 6)
@@ -277,11 +277,8 @@ class ImuModel:
         parts: list[Tensor] = []
         while n > 0:
             if self._cursor == self._block.shape[1]:
-                self._block = torch.stack(
-                    [
-                        torch.randn(_NOISE_BLOCK, _N_CHANNELS, generator=g, dtype=torch.float64)
-                        for g in self._gens
-                    ]
+                self._block = torch.from_numpy(
+                    np.stack([g.standard_normal((_NOISE_BLOCK, _N_CHANNELS)) for g in self._gens])
                 )
                 self._cursor = 0
             k = min(n, self._block.shape[1] - self._cursor)

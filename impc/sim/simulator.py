@@ -147,7 +147,7 @@ class Simulator:
             self._wind_on[b] = prof.window_s(self.duration_s)
             self._wind_w[b] = prof.velocity_w(f.scenario.initial_euler_rad[2])
         self._rngs = [np.random.default_rng(_seed_of(f.seed, 0)) for f in flights]
-        gens = [torch.Generator().manual_seed(_seed_of(f.seed, 1)) for f in flights]
+        gens = [np.random.default_rng(_seed_of(f.seed, 1)) for f in flights]
         self.imu = ImuModel(
             cfg.imu, gens, cfg.imu_unit_seed, rate_hz=cfg.imu_rate_hz, noise_free=cfg.noise_free
         )
@@ -164,8 +164,9 @@ class Simulator:
         self.alive = np.ones(B, dtype=np.bool_)
         self.lost_time_s = np.full(B, np.nan)
         self._chunk = round(_NOISE_CHUNK_S * cfg.physics_rate_hz)
-        self._noise_u = np.zeros((B, self._chunk, 4))
-        self._noise_w = np.zeros((B, self._chunk, 3))
+        self._noise = np.zeros((B, self._chunk, 7))  # input (4) and attitude (3) noise
+        self._imu_chunk = round(_NOISE_CHUNK_S * cfg.imu_rate_hz)
+        self._imu_noise = np.zeros((B, self._imu_chunk, 6))
         self._x_est = self.estimator.state12()
 
     @property
@@ -195,16 +196,22 @@ class Simulator:
         step0 = k * self._spc
         off = step0 % self._chunk
         if off == 0 and not cfg.noise_free:
+            scale = np.array([cfg.control_noise_std] * 4 + [cfg.attitude_noise_std_rad_s2] * 3)
             for b, rng in enumerate(self._rngs):
-                self._noise_u[b] = cfg.control_noise_std * rng.standard_normal((self._chunk, 4))
-                self._noise_w[b] = cfg.attitude_noise_std_rad_s2 * rng.standard_normal(
-                    (self._chunk, 3)
-                )
+                self._noise[b] = scale * rng.standard_normal((self._chunk, 7))
+        n_rec = cfg.imu_per_control
+        i0, i1 = k * n_rec, (k + 1) * n_rec
+        ioff = i0 % self._imu_chunk
+        if ioff == 0:
+            # IMU errors do not depend on the motion (y = x + e), so a second of them is
+            # drawn at once: the same draws, in the same order, whatever the batch size.
+            zero = torch.zeros(B, self._imu_chunk, 3, dtype=torch.float64)
+            g_err, a_err = self.imu.measure_sequence(zero, zero)
+            self._imu_noise = torch.cat((g_err, a_err), -1).numpy()
         u = self._mixer.saturate(torch.from_numpy(np.ascontiguousarray(wrench_cmd))).numpy()
         u[~self.alive] = (self.vehicle.hover_thrust_n, 0.0, 0.0, 0.0)
         self.est_log[:, k] = self._x_est
         self.ctrl_log[:, k] = u
-        n_rec = cfg.imu_per_control
         rec_s = np.empty((B, n_rec, STATE_SIZE))
         rec_f = np.empty((B, n_rec, 3))
         rec_d = np.empty((B, n_rec, 6))
@@ -212,15 +219,13 @@ class Simulator:
         step_span(
             self.state, u, step0, self._spc, cfg.physics_dt_s, v.mass_kg, self._J, self._Jinv,
             v.gravity_m_s2, cfg.aero.drag_gain_kg_m, self._cop, self._wind_w, self._wind_on,
-            self._noise_u[:, off : off + self._spc], self._noise_w[:, off : off + self._spc],
-            self.alive, cfg.steps_per_imu, rec_s, rec_f, rec_d,
+            np.ascontiguousarray(self._noise[:, off : off + self._spc, 0:4]),
+            np.ascontiguousarray(self._noise[:, off : off + self._spc, 4:7]), self.alive,
+            cfg.steps_per_imu, rec_s, rec_f, rec_d,
         )  # fmt: skip
-        i0, i1 = k * n_rec, (k + 1) * n_rec
-        g_meas, a_meas = self.imu.measure_sequence(
-            torch.from_numpy(np.ascontiguousarray(rec_s[:, :, 10:13])), torch.from_numpy(rec_f)
-        )
-        self.gyro[:, i0:i1] = g_meas.numpy()
-        self.accel[:, i0:i1] = a_meas.numpy()
+        err = self._imu_noise[:, ioff : ioff + n_rec]
+        self.gyro[:, i0:i1] = rec_s[:, :, 10:13] + err[..., 0:3]
+        self.accel[:, i0:i1] = rec_f + err[..., 3:6]
         self.estimator.update_block(self.gyro[:, i0:i1], self.accel[:, i0:i1], 1 / cfg.imu_rate_hz)
         self._x_est = self.estimator.state12()
         self.gt[:, i0 + 1 : i1 + 1] = rec_s

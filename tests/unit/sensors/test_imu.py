@@ -31,8 +31,8 @@ GYRO_TURN_ON_RAD_S = 0.1 * math.pi / 180
 ACCEL_TURN_ON_M_S2 = 2e-3 * G0
 
 
-def gens(*seeds: int) -> list[torch.Generator]:
-    return [torch.Generator().manual_seed(s) for s in seeds]
+def gens(*seeds: int) -> list[np.random.Generator]:
+    return [np.random.default_rng(s) for s in seeds]
 
 
 def rest_inputs(b: int, n: int) -> tuple[torch.Tensor, torch.Tensor]:
@@ -217,8 +217,8 @@ def test_noise_free_returns_inputs() -> None:
     generators = gens(1, 2)
     model = ImuModel(ImuNoiseParams(), generators, unit_seed=0, noise_free=True)
     g, a = model.measure_sequence(omega, force)
-    untouched = torch.Generator().manual_seed(1).get_state()
-    assert torch.equal(generators[0].get_state(), untouched)  # no draws
+    untouched = np.random.default_rng(1).bit_generator.state
+    assert generators[0].bit_generator.state == untouched  # no draws
     assert torch.equal(g, omega)
     assert torch.equal(a, force)
     assert torch.equal(model.bias[0], torch.zeros(2, 3, dtype=torch.float64))

@@ -1,0 +1,1 @@
+"""Figures and tables for people: attitude responses, learning curves, metric tables."""

@@ -1,0 +1,88 @@
+"""``impc-pipeline simulate``: fly one scenario closed loop, print its metrics, plot it.
+
+The quick look at the simulator: the built-in default is 20° on all three Euler angles,
+then hover, under the geometric PD controller (``--controller mpc`` flies the MPC).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import StrEnum
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from impc.control.pd import PDAttitudeController
+from impc.dynamics.rotation import euler_to_quat, quat_to_euler
+from impc.dynamics.vehicle import VehicleParams
+from impc.metrics.attitude import AttitudeMetrics, attitude_metrics
+from impc.report.figures import attitude_response
+from impc.sim.config import FlightSpec, SimConfig
+from impc.sim.scenario import Scenario, load_scenario
+from impc.sim.simulator import Controller, SimResult, fly
+
+DEFAULT_SCENARIO = Scenario(name="tilt_20", duration_s=3.0, initial_euler_deg=(20.0, 20.0, 20.0))
+
+
+class ControllerKind(StrEnum):
+    """Controllers ``simulate`` can fly."""
+
+    PD = "pd"
+    MPC = "mpc"
+
+
+@dataclass(frozen=True)
+class SimulateResult:
+    """What ``simulate`` measured and wrote."""
+
+    scenario: Scenario
+    metrics: AttitudeMetrics
+    figure: Path
+    sim: SimResult
+
+
+def make_controller(kind: ControllerKind, vehicle: VehicleParams) -> Controller:
+    """The controller of ``kind`` for the (believed) ``vehicle``."""
+    if kind is ControllerKind.MPC:
+        from impc.control.closed_loop import MPCController
+
+        return MPCController(vehicle)
+    return PDAttitudeController(vehicle)
+
+
+def flight_metrics(sim: SimResult, i: int) -> AttitudeMetrics:
+    """Metrics of flight ``i`` of a simulation (desired attitude: level, yaw 0)."""
+    t_s = sim.t_gt_ns / 1e9
+    q_true = sim.gt_state[i, :, 6:10]
+    euler = quat_to_euler(torch.from_numpy(q_true)).numpy()
+    per_ctrl = len(sim.t_gt_ns[:-1]) // max(1, len(sim.t_ctrl_ns))
+    q_at_ctrl = q_true[::per_ctrl][: len(sim.t_ctrl_ns)]
+    q_est = euler_to_quat(torch.from_numpy(sim.estimate[i, :, 3:6])).numpy()
+    return attitude_metrics(t_s, euler, np.zeros(3), q_est, q_at_ctrl, bool(sim.lost[i]))
+
+
+def run(
+    scenario: Scenario | Path | None = None,
+    seed: int = 0,
+    controller: ControllerKind = ControllerKind.PD,
+    figure: Path = Path("simulate.png"),
+    noise_free: bool = False,
+) -> SimulateResult:
+    """Fly ``scenario`` (default: 20° on all axes, then hover) once and plot it."""
+    sc = load_scenario(scenario) if isinstance(scenario, Path) else scenario or DEFAULT_SCENARIO
+    vehicle = VehicleParams()
+    sim = fly([FlightSpec(sc, seed)], make_controller(controller, vehicle), vehicle,
+              SimConfig(noise_free=noise_free))  # fmt: skip
+    m = flight_metrics(sim, 0)
+    t_s = sim.t_gt_ns / 1e9
+    euler = np.degrees(quat_to_euler(torch.from_numpy(sim.gt_state[0, :, 6:10])).numpy())
+    attitude_response(
+        t_s, euler, figure, f"{sc.name}: {controller.value.upper()}, seed {seed}",
+        euler_est_deg=np.degrees(sim.estimate[0, :, 3:6]), t_est_s=sim.t_ctrl_ns / 1e9,
+        settling_time_s=m.settling_time_s,
+    )  # fmt: skip
+    return SimulateResult(sc, m, figure, sim)
+
+
+__all__ = ["DEFAULT_SCENARIO", "ControllerKind", "SimulateResult", "flight_metrics", "run"]
