@@ -5,7 +5,7 @@ from __future__ import annotations
 import functools
 from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated, ParamSpec, TypeVar
+from typing import Annotated, Any, ParamSpec, TypeVar
 
 import typer
 
@@ -82,6 +82,59 @@ def ingest(
     topics = {a: b for a, b in pairs} or None
     stage.ingest_file(file, kind, out, topics, select)  # type: ignore[arg-type]
     typer.echo(f"wrote {out}")
+
+
+def _progress() -> Any:
+    """A rich progress bar with elapsed and remaining time."""
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )  # fmt: skip
+
+    return Progress(
+        TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
+        TimeElapsedColumn(), TimeRemainingColumn(),
+    )  # fmt: skip
+
+
+PARAMS_OPT = typer.Option(help="the pipeline's params file")
+SET_OPT = typer.Option("--set", help="override a key of the stage's section: KEY=VALUE")
+
+
+@app.command()
+@user_errors
+def generate(
+    params: Annotated[Path, PARAMS_OPT] = Path("pipeline/params.yaml"),
+    set_: Annotated[list[str] | None, SET_OPT] = None,
+) -> None:
+    """Fly the scenarios with IMU+MPC (initial-guess parameters) and log every flight.
+
+    Writes paths.sim_dir/{train,test}/<flight>/ and paths.sim_dir/flights.parquet.
+    """
+    from rich.console import Console
+    from rich.table import Table
+
+    from impc.stages import generate as stage
+
+    cfg, paths = stage.load_config(params, set_ or [])
+    with _progress() as bar:
+        task = bar.add_task("generate (control steps)", total=None)
+
+        def tick(done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total)
+
+        index = stage.run(cfg, paths, tick)
+    summary = stage.summarise(index)
+    table = Table(title=f"generate: {len(index)} flights -> {paths.sim_dir}")
+    for col in summary.columns:
+        table.add_column(col, justify="right")
+    for row in summary.iter_rows():
+        table.add_row(*(f"{v:.3f}" if isinstance(v, float) else str(v) for v in row))
+    Console().print(table)
 
 
 @app.command()

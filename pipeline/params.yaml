@@ -15,3 +15,23 @@ ingest:
     gap_factor: 2.5       # a gap is a time step > gap_factor x the median step
     rate_window_s: 1.0    # window over which the sample rate is estimated, s
     rate_tolerance: 0.2   # relative change of the windowed rate flagged as a rate change
+
+generate:
+  seed: 2025
+  batch_size: 64          # flights simulated together
+  controller:             # IMU+MPC flown to collect the data, with the initial guess
+    mass_factor: 1.5      # believed mass = true mass x 1.5 (DESIGN §5: 50 % off)
+    inertia_factor: 1.5
+    horizon: 20
+    dt_s: 0.02
+  noise:
+    control_noise_std: 1.0e-4
+    attitude_noise_std_rad_s2: 8.73e-2
+    imu_unit_seed: 0
+    noise_free: false
+  train:
+    scenarios: [hover, tilt_10, tilt_15, tilt_20, impulse_10, step_10]
+    flights_per_scenario: 8
+  test:
+    scenarios: [hover, tilt_10, tilt_15, tilt_20, impulse_10, step_10]
+    flights_per_scenario: 2

@@ -20,7 +20,7 @@ _AXES = ("roll φ", "pitch θ", "yaw ψ")
 PNG_METADATA = {"Software": None}
 
 
-def save_png(fig: plt.Figure, path: Path) -> None:
+def save_png(fig: Figure, path: Path) -> None:
     """Write ``fig`` atomically as a PNG with fixed metadata, then close it."""
     with atomic_file(Path(path)) as tmp:
         fig.savefig(tmp, format="png", dpi=110, metadata=PNG_METADATA)

@@ -1,0 +1,244 @@
+"""Stage ``generate``: fly the scenarios with IMU+MPC (initial-guess parameters) and log them.
+
+Reads section ``generate`` (:class:`GenerateConfig`) and ``paths`` of ``params.yaml``;
+writes ``<sim_dir>/{train,test}/<flight>/`` (rosbag2 + MCAP) and ``<sim_dir>/flights.parquet``
+(id, split, scenario, seed, duration, lost-control flag). The whole ``sim_dir`` is built
+under a temporary name and renamed when complete, so an interrupted run leaves the previous
+output intact. Same params → byte-identical files.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterator
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import polars as pl
+from pydantic import BaseModel, ConfigDict, Field
+
+import impc
+from impc.control.closed_loop import MPCController
+from impc.control.mpc import MPCConfig
+from impc.dynamics.vehicle import VehicleParams
+from impc.errors import ConfigError
+from impc.io.atomic import atomic_dir
+from impc.io.writer import write_flight
+from impc.sim.config import FlightSpec, SimConfig
+from impc.sim.recording import flight_log
+from impc.sim.scenario import Scenario, load_scenarios
+from impc.sim.simulator import fly
+from impc.stages.config import StageConfig, load_section
+from impc.stages.simulate import flight_metrics
+
+SPLITS = ("train", "test")
+INDEX_FILE = "flights.parquet"
+
+
+class SplitConfig(StageConfig):
+    """Which scenarios a split flies, and how many flights of each."""
+
+    scenarios: list[str] = Field(description="scenario names (files in paths.scenarios_dir)")
+    flights_per_scenario: int = Field(ge=1, description="flights (seeds) per scenario")
+
+
+class ControllerConfig(StageConfig):
+    """The data-collection controller: IMU+MPC with the initial-guess parameters."""
+
+    mass_factor: float = Field(1.5, gt=0, description="believed mass = true mass × factor")
+    inertia_factor: float = Field(1.5, gt=0, description="believed inertia = true × factor")
+    horizon: int = Field(20, ge=1, description="MPC horizon N")
+    dt_s: float = Field(0.02, gt=0, description="MPC step, s (the control period)")
+
+
+class NoiseConfig(StageConfig):
+    """Simulator noise (paper §4.1); see docs/SIMULATOR.md."""
+
+    control_noise_std: float = Field(1e-4, ge=0, description="σ added to [T, τ] at 1 kHz")
+    attitude_noise_std_rad_s2: float = Field(
+        8.73e-2, ge=0, description="σ of the 1 kHz angular-acceleration noise, rad/s²"
+    )
+    imu_unit_seed: int = Field(0, description="seed of the IMU unit (fixed turn-on bias part)")
+    noise_free: bool = Field(False, description="switch every noise source off")
+
+
+class GenerateConfig(StageConfig):
+    """Section ``generate`` of ``params.yaml``."""
+
+    seed: int = Field(description="stage seed; each flight's seed derives from it")
+    batch_size: int = Field(64, ge=1, description="flights simulated together")
+    controller: ControllerConfig = Field(default_factory=ControllerConfig)
+    noise: NoiseConfig = Field(default_factory=NoiseConfig)
+    train: SplitConfig
+    test: SplitConfig
+
+
+class GeneratePaths(BaseModel):
+    """The keys of section ``paths`` this stage uses."""
+
+    model_config = ConfigDict(extra="ignore")
+
+    scenarios_dir: Path
+    sim_dir: Path
+
+
+@dataclass(frozen=True)
+class PlannedFlight:
+    """One flight to fly and where it goes."""
+
+    flight_id: str
+    split: str
+    scenario: Scenario
+    seed: int
+
+
+def load_config(
+    params: Path, overrides: list[str] | None = None
+) -> tuple[GenerateConfig, GeneratePaths]:
+    """Sections ``generate`` (with overrides) and ``paths`` of ``params``."""
+    return (
+        load_section(GenerateConfig, params, "generate", overrides),
+        load_section(GeneratePaths, params, "paths"),
+    )
+
+
+def flight_seed(stage_seed: int, split: str, index: int) -> int:
+    """Seed of flight ``index`` of ``split`` (splits draw from disjoint seed streams)."""
+    ss = np.random.SeedSequence([stage_seed, SPLITS.index(split), index])
+    return int(ss.generate_state(1, np.uint64)[0] >> np.uint64(1))
+
+
+def plan(cfg: GenerateConfig, scenarios_dir: Path) -> list[PlannedFlight]:
+    """Every flight of both splits, in a fixed order; seeds are checked to be disjoint."""
+    flights: list[PlannedFlight] = []
+    for split in SPLITS:
+        sc_cfg: SplitConfig = getattr(cfg, split)
+        index = 0
+        for sc in load_scenarios(scenarios_dir, sc_cfg.scenarios):
+            for j in range(sc_cfg.flights_per_scenario):
+                fid = f"{split}_{sc.name}_{j:03d}"
+                flights.append(PlannedFlight(fid, split, sc, flight_seed(cfg.seed, split, index)))
+                index += 1
+    seeds = [f.seed for f in flights]
+    if len(set(seeds)) != len(seeds):
+        raise ConfigError("generate.seed gives two flights the same seed; pick another seed")
+    return flights
+
+
+def _batches(flights: list[PlannedFlight], size: int) -> Iterator[list[PlannedFlight]]:
+    by_duration: dict[float, list[PlannedFlight]] = {}
+    for f in flights:
+        by_duration.setdefault(f.scenario.duration_s, []).append(f)
+    for group in by_duration.values():
+        for i in range(0, len(group), size):
+            yield group[i : i + size]
+
+
+def _vehicle_dict(v: VehicleParams) -> dict[str, Any]:
+    d = asdict(v)
+    d["inertia_kgm2"] = [list(r) for r in v.inertia_kgm2]
+    return d
+
+
+def run(
+    cfg: GenerateConfig,
+    paths: GeneratePaths,
+    progress: Callable[[int, int], None] | None = None,
+) -> pl.DataFrame:
+    """Fly every planned flight, write the logs and the index; return the index.
+
+    Args:
+        cfg: the stage config.
+        paths: scenario folder and output folder.
+        progress: called with (control steps done, total control steps).
+    """
+    flights = plan(cfg, paths.scenarios_dir)
+    truth = VehicleParams()
+    believed = truth.scaled(cfg.controller.mass_factor, cfg.controller.inertia_factor)
+    mpc_cfg = MPCConfig(horizon=cfg.controller.horizon, dt_s=cfg.controller.dt_s)
+    if not math.isclose(cfg.controller.dt_s, 0.02):
+        raise ConfigError("generate.controller.dt_s must equal the 50 Hz control period 0.02 s")
+    sim_cfg = SimConfig(**cfg.noise.model_dump())
+    common = {
+        "source": {"kind": "sim", "simulator": "impc.sim"},
+        "software_version": impc.__version__,
+        "vehicle": _vehicle_dict(truth),
+        "controller": {
+            "kind": "imu+mpc",
+            "believed_vehicle": _vehicle_dict(believed),
+            "mass_factor": cfg.controller.mass_factor,
+            "inertia_factor": cfg.controller.inertia_factor,
+            "horizon": mpc_cfg.horizon,
+            "dt_s": mpc_cfg.dt_s,
+            "limits": mpc_cfg.limits,
+            "weights": asdict(mpc_cfg.weights),
+        },
+        "noise": {
+            **cfg.noise.model_dump(),
+            "imu": asdict(sim_cfg.imu),
+            "aero": asdict(sim_cfg.aero),
+        },
+        "has_ground_truth": True,
+    }
+    total = sum(round(f.scenario.duration_s * sim_cfg.control_rate_hz) for f in flights)
+    done = 0
+    rows: list[dict[str, Any]] = []
+    controller = MPCController(believed, mpc_cfg)
+    with atomic_dir(paths.sim_dir) as out:
+        for batch in _batches(flights, cfg.batch_size):
+            base = done
+
+            def tick(k: int, base: int = base, n: int = len(batch)) -> None:
+                if progress is not None:
+                    progress(base + k * n, total)
+
+            specs = [FlightSpec(f.scenario, f.seed) for f in batch]
+            sim = fly(specs, controller, truth, sim_cfg, progress=tick)
+            done = base + sim.control.shape[1] * len(batch)
+            for i, f in enumerate(batch):
+                m = flight_metrics(sim, i)
+                meta = {
+                    **common,
+                    "flight_id": f.flight_id,
+                    "split": f.split,
+                    "seed": f.seed,
+                    "scenario": f.scenario.model_dump(mode="json"),
+                }
+                write_flight(out / f.split / f.flight_id, flight_log(sim, i, meta))
+                rows.append({
+                    "id": f.flight_id, "split": f.split, "scenario": f.scenario.name,
+                    "seed": f.seed, "duration_s": f.scenario.duration_s,
+                    "lost_control": bool(sim.lost[i]), "settling_time_s": m.settling_time_s,
+                    "sse_deg": m.sse_deg, "imu_rmse_rad": m.imu_rmse_rad,
+                })  # fmt: skip
+        index = pl.DataFrame(rows).sort("id")
+        index.write_parquet(out / INDEX_FILE, statistics=False)
+    return index
+
+
+def summarise(index: pl.DataFrame) -> pl.DataFrame:
+    """Per split and scenario: flights, lost, mean settling time, SSE and IMU RMSE."""
+    return (
+        index.group_by("split", "scenario", maintain_order=True)
+        .agg(
+            pl.len().alias("flights"),
+            pl.col("lost_control").sum().alias("lost"),
+            pl.col("settling_time_s").mean().alias("ST (s)"),
+            pl.col("sse_deg").mean().alias("SSE (deg)"),
+            (1e3 * pl.col("imu_rmse_rad")).mean().alias("IMU (1e-3 rad)"),
+        )
+        .sort("split", "scenario", descending=[True, False])
+    )
+
+
+__all__ = [
+    "GenerateConfig",
+    "GeneratePaths",
+    "PlannedFlight",
+    "flight_seed",
+    "load_config",
+    "plan",
+    "run",
+]
