@@ -9,9 +9,9 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
-from matplotlib.figure import Figure
 import numpy as np
 import numpy.typing as npt
+from matplotlib.figure import Figure
 
 from impc.io.atomic import atomic_file
 
