@@ -26,12 +26,12 @@ from impc.dynamics.vehicle import VehicleParams
 from impc.errors import ConfigError
 from impc.io.atomic import atomic_dir
 from impc.io.writer import write_flight
+from impc.metrics.flight import flight_metrics
 from impc.sim.config import FlightSpec, SimConfig
 from impc.sim.recording import flight_log
 from impc.sim.scenario import Scenario, load_scenarios
 from impc.sim.simulator import fly
 from impc.stages.config import StageConfig, load_section
-from impc.stages.simulate import flight_metrics
 
 SPLITS = ("train", "test")
 INDEX_FILE = "flights.parquet"

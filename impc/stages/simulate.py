@@ -14,9 +14,10 @@ import numpy as np
 import torch
 
 from impc.control.pd import PDAttitudeController
-from impc.dynamics.rotation import euler_to_quat, quat_to_euler
+from impc.dynamics.rotation import quat_to_euler
 from impc.dynamics.vehicle import VehicleParams
-from impc.metrics.attitude import AttitudeMetrics, attitude_metrics
+from impc.metrics.attitude import AttitudeMetrics
+from impc.metrics.flight import flight_metrics
 from impc.report.figures import attitude_response
 from impc.sim.config import FlightSpec, SimConfig
 from impc.sim.scenario import Scenario, load_scenario
@@ -51,17 +52,6 @@ def make_controller(kind: ControllerKind, vehicle: VehicleParams) -> Controller:
     return PDAttitudeController(vehicle)
 
 
-def flight_metrics(sim: SimResult, i: int) -> AttitudeMetrics:
-    """Metrics of flight ``i`` of a simulation (desired attitude: level, yaw 0)."""
-    t_s = sim.t_gt_ns / 1e9
-    q_true = sim.gt_state[i, :, 6:10]
-    euler = quat_to_euler(torch.from_numpy(q_true)).numpy()
-    per_ctrl = len(sim.t_gt_ns[:-1]) // max(1, len(sim.t_ctrl_ns))
-    q_at_ctrl = q_true[::per_ctrl][: len(sim.t_ctrl_ns)]
-    q_est = euler_to_quat(torch.from_numpy(sim.estimate[i, :, 3:6])).numpy()
-    return attitude_metrics(t_s, euler, np.zeros(3), q_est, q_at_ctrl, bool(sim.lost[i]))
-
-
 def run(
     scenario: Scenario | Path | None = None,
     seed: int = 0,
@@ -85,4 +75,4 @@ def run(
     return SimulateResult(sc, m, figure, sim)
 
 
-__all__ = ["DEFAULT_SCENARIO", "ControllerKind", "SimulateResult", "flight_metrics", "run"]
+__all__ = ["DEFAULT_SCENARIO", "ControllerKind", "SimulateResult", "run"]
