@@ -121,13 +121,14 @@ def generate(
     from impc.stages import generate as stage
 
     cfg, paths = stage.load_config(params, set_ or [])
+    flights = stage.plan(cfg, paths.scenarios_dir)  # validates before anything is shown
     with _progress() as bar:
-        task = bar.add_task("generate (control steps)", total=None)
+        task = bar.add_task(f"generate {len(flights)} flights (control steps)", total=None)
 
         def tick(done: int, total: int) -> None:
             bar.update(task, completed=done, total=total)
 
-        index = stage.run(cfg, paths, tick)
+        index = stage.run(cfg, paths, tick, flights)
     summary = stage.summarise(index)
     table = Table(title=f"generate: {len(index)} flights -> {paths.sim_dir}")
     for col in summary.columns:

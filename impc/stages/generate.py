@@ -146,6 +146,7 @@ def run(
     cfg: GenerateConfig,
     paths: GeneratePaths,
     progress: Callable[[int, int], None] | None = None,
+    flights: list[PlannedFlight] | None = None,
 ) -> pl.DataFrame:
     """Fly every planned flight, write the logs and the index; return the index.
 
@@ -153,8 +154,9 @@ def run(
         cfg: the stage config.
         paths: scenario folder and output folder.
         progress: called with (control steps done, total control steps).
+        flights: the plan, if already made by :func:`plan` (it validates the scenarios).
     """
-    flights = plan(cfg, paths.scenarios_dir)
+    flights = plan(cfg, paths.scenarios_dir) if flights is None else flights
     truth = VehicleParams()
     believed = truth.scaled(cfg.controller.mass_factor, cfg.controller.inertia_factor)
     mpc_cfg = MPCConfig(horizon=cfg.controller.horizon, dt_s=cfg.controller.dt_s)
