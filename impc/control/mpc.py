@@ -1,0 +1,339 @@
+r"""Differentiable MPC for quadrotor attitude control: the ``nn.Module`` users call.
+
+Each call solves, for a batch of B problems,
+
+.. math::
+    \min_{x, u}\ \sum_{k=0}^{N-1} \Delta\mu_k^\top Q_k \Delta\mu_k + p_k^\top\Delta\mu_k
+      + \Delta x_N^\top Q_N \Delta x_N + p_N^\top \Delta x_N
+    \quad\text{s.t.}\quad x_{k+1} = F_{RK4}(x_k, u_k; m, J),\ x_0 = x_{init},\
+    u_k \in \mathcal U,
+
+with :math:`\mathcal U` a box on the rotor thrusts (``limits="rotor"``, :math:`u = M f`,
+:math:`f \in [f_{min}, f_{max}]^4`), a box on :math:`[T, \tau]` (``"wrench"``) or none
+(``"none"``), by batched box-constrained iLQR (:mod:`impc.control.ilqr`), and returns the
+trajectories with gradients chosen by :class:`~impc.control.gradients.GradMode`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Literal, NamedTuple
+
+import torch
+from torch import Tensor, nn
+
+from impc.control.cost import MU_DIM, CostWeights
+from impc.control.gradients import GradMode, ImplicitMPC
+from impc.control.ilqr import ILQRConfig, SolveResult, gn_step, solve
+from impc.control.problem import OCPData, OCPStatic, build_problem, rollout, to_wrench
+from impc.dynamics.mixer import mixer_matrix
+from impc.dynamics.vehicle import VehicleParams
+from impc.errors import ImpcError
+
+LimitMode = Literal["rotor", "wrench", "none"]
+
+
+@dataclass(frozen=True)
+class MPCConfig:
+    """MPC settings.
+
+    Attributes:
+        horizon: N, number of control intervals.
+        dt_s: RK4 step and control interval, s.
+        limits: ``"rotor"`` box on rotor thrusts, ``"wrench"`` box on [T, τ], ``"none"``.
+        wrench_min: lower [T, τx, τy, τz] for ``"wrench"`` (None: the smallest wrench
+            the rotors reach per axis).
+        wrench_max: upper [T, τx, τy, τz] for ``"wrench"`` (None: the largest per axis).
+        weights: default diagonal Q and terminal Q_N (used when forward gets no Q / Q_N).
+        grad_mode: how gradients are computed.
+        k_steps: passes differentiated by ``GradMode.K_STEP``.
+        exact_hessian: ``GradMode.IMPLICIT`` keeps the dynamics curvature in the adjoint.
+        warm_start: start from the previous call's solution shifted by one step.
+        solver: iLQR settings.
+    """
+
+    horizon: int = 20
+    dt_s: float = 0.02
+    limits: LimitMode = "rotor"
+    wrench_min: tuple[float, float, float, float] | None = None
+    wrench_max: tuple[float, float, float, float] | None = None
+    weights: CostWeights = field(default_factory=CostWeights)
+    grad_mode: GradMode = GradMode.IMPLICIT
+    k_steps: int = 5
+    exact_hessian: bool = True
+    warm_start: bool = True
+    solver: ILQRConfig = field(default_factory=ILQRConfig)
+
+    def __post_init__(self) -> None:
+        if self.horizon < 1:
+            raise ValueError(f"horizon must be >= 1, got {self.horizon}")
+        if not (math.isfinite(self.dt_s) and self.dt_s > 0):
+            raise ValueError(f"dt_s must be positive, got {self.dt_s}")
+        if self.limits not in ("rotor", "wrench", "none"):
+            raise ValueError(f"limits must be 'rotor', 'wrench' or 'none', got {self.limits!r}")
+        if self.k_steps < 1:
+            raise ValueError(f"k_steps must be >= 1, got {self.k_steps}")
+        if (self.wrench_min is None) != (self.wrench_max is None):
+            raise ValueError("wrench_min and wrench_max must be given together")
+        if self.wrench_min is not None and self.wrench_max is not None:
+            for i, (lo, hi) in enumerate(zip(self.wrench_min, self.wrench_max, strict=True)):
+                if not lo <= hi:
+                    raise ValueError(f"wrench_min[{i}] = {lo} exceeds wrench_max[{i}] = {hi}")
+
+
+class MPCSolution(NamedTuple):
+    """Solution of a batch of MPC problems.
+
+    Attributes:
+        x: (B, N+1, 12) predicted states, x[:, 0] = x_init.
+        u: (B, N, 4) wrench inputs [T, τ].
+        rotor_thrust_n: (B, N, 4) rotor thrusts M⁻¹u, N.
+        cost: (B,) objective value.
+        converged: (B,) whether the solver met its tolerance.
+        iterations: iLQR iterations of the solve.
+    """
+
+    x: Tensor
+    u: Tensor
+    rotor_thrust_n: Tensor
+    cost: Tensor
+    converged: Tensor
+    iterations: int
+
+    @property
+    def first_action(self) -> Tensor:
+        """(B, 4) the wrench to apply now."""
+        return self.u[:, 0]
+
+
+def hover_reference(
+    x_init: Tensor, mass_kg: Tensor, horizon: int, gravity_m_s2: float
+) -> tuple[Tensor, Tensor]:
+    """Hover at the current position: zero attitude, velocity and rates, ``u = [m g, 0, 0, 0]``.
+
+    Args:
+        x_init: (B, 12) current state (its position is held).
+        mass_kg: (B,) or () model mass (the thrust reference depends on it).
+        horizon: N.
+        gravity_m_s2: g.
+
+    Returns:
+        ``x_ref`` (B, N+1, 12) and ``u_ref`` (B, N, 4).
+    """
+    # x_init: (B, 12)
+    B = x_init.shape[0]
+    x_ref = torch.zeros(B, horizon + 1, 12, dtype=x_init.dtype, device=x_init.device)
+    x_ref[..., 0:3] = x_init[:, None, 0:3].detach()
+    T = (mass_kg * gravity_m_s2).expand(B)
+    zeros = torch.zeros(B, 3, dtype=x_init.dtype, device=x_init.device)
+    u_ref = torch.cat((T.unsqueeze(-1), zeros), -1).unsqueeze(1).expand(B, horizon, 4)
+    return x_ref, u_ref
+
+
+def _check(name: str, t: Tensor, shapes: tuple[tuple[int, ...], ...]) -> None:
+    if tuple(t.shape) not in shapes:
+        raise ValueError(f"{name}: expected shape one of {list(shapes)}, got {tuple(t.shape)}")
+    if not bool(torch.isfinite(t).all()):
+        raise ValueError(f"{name}: contains non-finite values")
+
+
+class MPC(nn.Module):
+    """Batched, box-constrained, differentiable MPC on the RK4 quadrotor model.
+
+    Args:
+        vehicle: rotor layout and limits (mass and inertia come with each call).
+        config: :class:`MPCConfig`.
+
+    Example:
+        >>> mpc = MPC(VehicleParams())
+        >>> x0 = torch.zeros(1, 12, dtype=torch.float64); x0[:, 3:6] = 0.2
+        >>> sol = mpc(x0, torch.tensor(1.5, dtype=torch.float64),
+        ...           torch.diag(torch.tensor([0.029125, 0.029125, 0.055225])).double())
+        >>> sol.first_action.shape
+        torch.Size([1, 4])
+    """
+
+    def __init__(self, vehicle: VehicleParams | None = None, config: MPCConfig | None = None):
+        super().__init__()
+        self.vehicle = vehicle if vehicle is not None else VehicleParams()
+        self.config = config if config is not None else MPCConfig()
+        veh = self.vehicle
+        if not veh.rotor_thrust_min_n <= veh.rotor_thrust_max_n:
+            raise ValueError("vehicle: rotor_thrust_min_n exceeds rotor_thrust_max_n")
+        self._mixer = mixer_matrix(veh, torch.float64)
+        self._v_prev: Tensor | None = None
+        self.last_result: SolveResult | None = None
+
+    def reset(self) -> None:
+        """Forget the warm start (call between independent episodes)."""
+        self._v_prev = None
+
+    def _bounds(self, B: int, dtype: torch.dtype, device: torch.device) -> tuple[Tensor, ...]:
+        cfg, veh = self.config, self.vehicle
+        M = self._mixer.to(dtype=dtype, device=device)
+        fmin, fmax = veh.rotor_thrust_min_n, veh.rotor_thrust_max_n
+        if cfg.limits == "rotor":
+            lo = torch.full((4,), fmin, dtype=dtype, device=device)
+            hi = torch.full((4,), fmax, dtype=dtype, device=device)
+        else:
+            if cfg.limits == "none":
+                lo = torch.full((4,), -math.inf, dtype=dtype, device=device)
+                hi = torch.full((4,), math.inf, dtype=dtype, device=device)
+            elif cfg.wrench_min is not None and cfg.wrench_max is not None:
+                lo = torch.tensor(cfg.wrench_min, dtype=dtype, device=device)
+                hi = torch.tensor(cfg.wrench_max, dtype=dtype, device=device)
+            else:
+                lo = torch.minimum(M * fmin, M * fmax).sum(-1)
+                hi = torch.maximum(M * fmin, M * fmax).sum(-1)
+            M = torch.eye(4, dtype=dtype, device=device)
+        return M, lo.expand(B, 4), hi.expand(B, 4)
+
+    def forward(
+        self,
+        x_init: Tensor,
+        mass_kg: Tensor,
+        inertia_kgm2: Tensor,
+        x_ref: Tensor | None = None,
+        u_ref: Tensor | None = None,
+        Q: Tensor | None = None,
+        p: Tensor | None = None,
+        Q_N: Tensor | None = None,
+        p_N: Tensor | None = None,
+    ) -> MPCSolution:
+        """Solve the batch of MPC problems.
+
+        Args:
+            x_init: (B, 12) initial states.
+            mass_kg: (B,) or () model mass, kg.
+            inertia_kgm2: (B, 3, 3) or (3, 3) model inertia, kg·m².
+            x_ref: (B, N+1, 12) or (B, N, 12) state reference (None: hover, see
+                :func:`hover_reference`); with N entries the last also serves as terminal.
+            u_ref: (B, N, 4) wrench reference (None: hover thrust of the model mass).
+            Q: (16, 16), (N, 16, 16) or (B, N, 16, 16) stage weights (None: config weights).
+            p: (16,), (N, 16) or (B, N, 16) linear stage weights (None: zero).
+            Q_N: (12, 12) or (B, 12, 12) terminal weight (None: config weights).
+            p_N: (12,) or (B, 12) terminal linear weight (None: zero).
+
+        Returns:
+            :class:`MPCSolution` (differentiable per ``config.grad_mode``).
+
+        Raises:
+            ValueError: a shape mismatch or non-finite value (the message names the argument).
+            ImpcError: infeasible limits (hover thrust outside what the actuators deliver).
+        """
+        # x_init: (B, 12) -> solution x: (B, N+1, 12), u: (B, N, 4)
+        cfg = self.config
+        N = cfg.horizon
+        if x_init.dim() != 2 or x_init.shape[-1] != 12:
+            raise ValueError(f"x_init: expected shape (B, 12), got {tuple(x_init.shape)}")
+        B, dt, dev = x_init.shape[0], x_init.dtype, x_init.device
+        _check("x_init", x_init, ((B, 12),))
+        _check("mass_kg", mass_kg, ((), (B,)))
+        _check("inertia_kgm2", inertia_kgm2, ((3, 3), (B, 3, 3)))
+        if not bool((mass_kg > 0).all()):
+            raise ValueError("mass_kg: must be positive")
+        mass = mass_kg.to(dt).expand(B)
+        inertia = inertia_kgm2.to(dt).expand(B, 3, 3)
+        g = self.vehicle.gravity_m_s2
+        hx, hu = hover_reference(x_init, mass, N, g)
+        if x_ref is None:
+            x_ref = hx
+        _check("x_ref", x_ref, ((B, N + 1, 12), (B, N, 12)))
+        if u_ref is None:
+            u_ref = hu
+        _check("u_ref", u_ref, ((B, N, 4),))
+        Qm = cfg.weights.stage_matrix(dt).to(dev) if Q is None else Q
+        _check("Q", Qm, ((MU_DIM, MU_DIM), (N, MU_DIM, MU_DIM), (B, N, MU_DIM, MU_DIM)))
+        pm = x_init.new_zeros(MU_DIM) if p is None else p
+        _check("p", pm, ((MU_DIM,), (N, MU_DIM), (B, N, MU_DIM)))
+        QN = cfg.weights.terminal_matrix(dt).to(dev) if Q_N is None else Q_N
+        _check("Q_N", QN, ((12, 12), (B, 12, 12)))
+        pN = x_init.new_zeros(12) if p_N is None else p_N
+        _check("p_N", pN, ((12,), (B, 12)))
+        M, lo, hi = self._bounds(B, dt, dev)
+        self._check_feasible(mass.detach(), M, lo, hi)
+        data = OCPData(
+            x_init,
+            mass,
+            inertia,
+            Qm.expand(B, N, MU_DIM, MU_DIM),
+            pm.expand(B, N, MU_DIM),
+            x_ref[:, :N],
+            u_ref,
+            QN.expand(B, 12, 12),
+            pN.expand(B, 12),
+            x_ref[:, -1],
+        )
+        static = OCPStatic(M, lo, hi, cfg.dt_s, g)
+        v_init = self._initial_guess(data, static)
+        x, v, res = self._solve(data, static, v_init)
+        self.last_result = res
+        if cfg.warm_start:
+            self._v_prev = res.v.detach()
+        u = to_wrench(v, M)
+        f = to_wrench(u, torch.linalg.inv(self._mixer.to(dtype=dt, device=dev)))
+        return MPCSolution(
+            x.transpose(0, 1), u.transpose(0, 1), f.transpose(0, 1), res.cost, res.converged,
+            res.iterations,
+        )  # fmt: skip
+
+    def _check_feasible(self, mass: Tensor, M: Tensor, lo: Tensor, hi: Tensor) -> None:
+        hover = mass * self.vehicle.gravity_m_s2
+        if self.config.limits == "rotor":
+            t_lo, t_hi = 4 * self.vehicle.rotor_thrust_min_n, 4 * self.vehicle.rotor_thrust_max_n
+            bad = (hover < t_lo) | (hover > t_hi)
+        else:
+            bad = (hover < lo[:, 0]) | (hover > hi[:, 0])
+        if bool(bad.any()):
+            raise ImpcError(
+                f"mass_kg: hover thrust {hover[bad][0].item():.3f} N is outside what the actuator "
+                f"limits ({self.config.limits}) deliver; hover is infeasible"
+            )
+
+    def _initial_guess(self, data: OCPData, static: OCPStatic) -> Tensor:
+        # -> (N, B, 4)
+        prev = self._v_prev
+        B = data.x_init.shape[0]
+        if self.config.warm_start and prev is not None and prev.shape[1] == B:
+            return torch.cat((prev[1:], prev[-1:]), 0).to(data.x_init.dtype)
+        v_ref = torch.linalg.solve(static.mix, data.u_ref.detach().unsqueeze(-1)).squeeze(-1)
+        out: Tensor = v_ref.transpose(0, 1).contiguous()
+        return out
+
+    def _solve(
+        self, data: OCPData, static: OCPStatic, v_init: Tensor
+    ) -> tuple[Tensor, Tensor, SolveResult]:
+        cfg = self.config
+        mode = cfg.grad_mode
+        needs_grad = torch.is_grad_enabled() and any(t.requires_grad for t in data)
+        if not needs_grad:
+            with torch.no_grad():
+                res = solve(build_problem(data, static), v_init, cfg.solver)
+            return res.x, res.v, res
+        if mode is GradMode.IMPLICIT:
+            info: dict[str, Any] = {}
+            x, v = ImplicitMPC.apply(  # type: ignore[no-untyped-call]
+                static, cfg.solver, cfg.exact_hessian, info, v_init, *data
+            )
+            return x, v, info["result"]
+        with torch.no_grad():
+            res = solve(
+                build_problem(data, static), v_init, cfg.solver, record=mode is GradMode.UNROLL
+            )
+        problem = build_problem(data, static)
+        if mode is GradMode.UNROLL:
+            v = v_init
+            x = rollout(problem, v)
+            for rec in res.history:
+                xn, vn = gn_step(problem, x, v, rec.side, rec.alpha, rec.reg)
+                m = rec.updated.view(1, -1, 1)
+                x, v = torch.where(m, xn, x), torch.where(m, vn, v)
+            return x, v, res
+        x, v = res.x, res.v
+        for _ in range(1 if mode is GradMode.ONE_STEP else cfg.k_steps):
+            x, v = gn_step(problem, x, v, res.side)
+        return x, v, res
+
+
+__all__ = ["MPC", "LimitMode", "MPCConfig", "MPCSolution", "hover_reference"]
