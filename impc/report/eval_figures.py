@@ -1,0 +1,128 @@
+"""The evaluation's figures: paper Fig. 2a and Fig. 3, estimation error, learned parameters."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib.pyplot as plt
+import numpy as np
+import polars as pl
+import torch
+
+from impc.dynamics.rotation import quat_to_euler
+from impc.metrics.attitude import attitude_error_deg
+from impc.report.figures import attitude_response, save_png
+from impc.report.paper import VARIANT_LABELS
+from impc.sim.simulator import SimResult
+
+Kept = dict[str, dict[tuple[str, float], SimResult]]
+CURVES_FILE = "curves.csv"
+
+
+def _euler_deg(res: SimResult, i: int) -> np.ndarray:
+    out: np.ndarray = np.degrees(quat_to_euler(torch.from_numpy(res.gt_state[i, :, 6:10])).numpy())
+    return out
+
+
+def _fig2a(kept: Kept, out: Path) -> list[tuple[str, str]]:
+    for v in ("impc", "imu_mpc_plus", "imu_plus_mpc", "imu_mpc"):
+        res = kept.get(v, {}).get(("initial", 20.0))
+        if res is not None:
+            name = "fig2a_attitude_20deg.png"
+            attitude_response(res.t_gt_ns / 1e9, _euler_deg(res, 0), out / name,
+                              f"{VARIANT_LABELS[v]}: attitude from 20° on all axes (seed 0)",
+                              np.degrees(res.estimate[0, :, 3:6]), res.t_ctrl_ns / 1e9)  # fmt: skip
+            return [(f"Attitude response from 20° ({VARIANT_LABELS[v]}), paper Fig. 2a", name)]
+    return []
+
+
+def _fig3(kept: Kept, out: Path) -> list[tuple[str, str]]:
+    shown = [v for v in ("impc", "ppo") if v in kept] or list(kept)[:1]
+    if not shown:
+        return []
+    fig, axes = plt.subplots(1, 2, figsize=(11.0, 3.8), layout="constrained", sharey=True)
+    for ax, kind in zip(axes, ("impulse", "step"), strict=True):
+        for v, ls in zip(shown, ("-", "--", ":"), strict=False):
+            cells = sorted(
+                ((lvl, r) for (k, lvl), r in kept[v].items() if k in (kind, f"sweep_{kind}")),
+                key=lambda item: item[0],
+            )
+            seen: set[float] = set()
+            for lvl, res in cells:
+                if lvl in seen or lvl not in (10.0, 15.0, 20.0, 35.0, 45.0):
+                    continue
+                seen.add(lvl)
+                lost = " (lost)" if res.lost[0] else ""
+                ax.plot(res.t_gt_ns / 1e9, _euler_deg(res, 0)[:, 1], ls=ls, lw=1.1,
+                        label=f"{VARIANT_LABELS[v]} {lvl:g} m/s{lost}")  # fmt: skip
+        ax.set_title(f"pitch under {kind} gust at 0.2 s")
+        ax.set_xlabel("time (s)")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7)
+    axes[0].set_ylabel("pitch θ (deg)")
+    axes[0].set_ylim(-60, 60)
+    save_png(fig, out / "fig3_pitch_wind.png")
+    return [("Pitch response under impulse and step gusts, paper Fig. 3", "fig3_pitch_wind.png")]
+
+
+def _estimation_error(kept: Kept, out: Path) -> list[tuple[str, str]]:
+    fig, ax = plt.subplots(figsize=(6.4, 3.6), layout="constrained")
+    drawn = False
+    for v, cells in kept.items():
+        res = cells.get(("initial", 20.0))
+        if res is None or v == "ppo":
+            continue
+        per = len(res.t_imu_ns) // max(1, len(res.t_ctrl_ns))
+        q_true = res.gt_state[:, ::per][:, : len(res.t_ctrl_ns), 6:10]
+        e_true = quat_to_euler(torch.from_numpy(q_true)).numpy()
+        err = np.abs(attitude_error_deg(res.estimate[..., 3:6], e_true))  # (B, n, 3)
+        ax.plot(res.t_ctrl_ns / 1e9, np.radians(err).max(-1).mean(0) * 1e3,
+                label=VARIANT_LABELS[v])  # fmt: skip
+        drawn = True
+    if not drawn:
+        plt.close(fig)
+        return []
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("max-axis attitude error (1e-3 rad)")
+    ax.set_title("IMU attitude-estimation error, 20° start (mean over seeds)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    save_png(fig, out / "estimation_error.png")
+    return [("Attitude-estimation error over time", "estimation_error.png")]
+
+
+def _learned(models_dir: Path, out: Path) -> list[tuple[str, str]]:
+    fig, ax = plt.subplots(figsize=(6.4, 3.6), layout="constrained")
+    drawn = False
+    for model in ("mpc_plus", "impc"):
+        path = Path(models_dir) / model / CURVES_FILE
+        if not path.is_file():
+            continue
+        df = pl.read_csv(path)
+        x = "step" if "step" in df.columns else df.columns[0]
+        for col in df.columns:
+            if col.endswith("_err_pct"):
+                ax.plot(df[x].to_numpy(), df[col].abs().to_numpy(), lw=1.1, label=f"{model}: {col}")
+                drawn = True
+    if not drawn:
+        plt.close(fig)
+        return []
+    ax.set_yscale("log")
+    ax.set_xlabel("training step")
+    ax.set_ylabel("|parameter error| (%)")
+    ax.set_title("Learned mass and inertia: convergence")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    save_png(fig, out / "learned_params.png")
+    return [("Learned-parameter convergence", "learned_params.png")]
+
+
+def write_figures(kept: Kept, models_dir: Path, out: Path) -> list[tuple[str, str]]:
+    """Write every figure that the flown variants allow; return (title, file name) pairs."""
+    return (
+        _fig2a(kept, out) + _fig3(kept, out) + _estimation_error(kept, out)
+        + _learned(models_dir, out)
+    )  # fmt: skip
+
+
+__all__ = ["write_figures"]
