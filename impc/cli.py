@@ -138,6 +138,65 @@ def generate(
     Console().print(table)
 
 
+@app.command("eval")
+@user_errors
+def evaluate(
+    params: Annotated[Path, PARAMS_OPT] = Path("pipeline/params.yaml"),
+    set_: Annotated[list[str] | None, SET_OPT] = None,
+) -> None:
+    """Fly every variant through the paper's scenarios; write tables, figures and a report.
+
+    Writes paths.reports_dir/ (metrics.json, table*.md/csv, *.png, report.md).
+    """
+    from rich.console import Console
+
+    from impc.stages import evaluate as stage
+
+    cfg, paths = stage.load_config(params, set_ or [])
+    stage.plan_cells(cfg, paths.scenarios_dir)  # validates before anything is shown
+    with _progress() as bar:
+        task = bar.add_task("eval", total=None)
+
+        def tick(name: str, done: int, total: int) -> None:
+            bar.update(task, description=f"eval {name} (control steps)", completed=done,
+                       total=total)  # fmt: skip
+
+        stage.run(cfg, paths, tick)
+    report = paths.reports_dir / "report.md"
+    Console().print(f"report: {report}")
+
+
+@app.command()
+@user_errors
+def train(
+    variant: Annotated[str, typer.Option(help="imu_plus, mpc_plus or impc")] = "mpc_plus",
+    objective: Annotated[
+        str | None, typer.Option(help="bilevel or replay (default: train.trainer.objective)")
+    ] = None,
+    params: Annotated[Path, PARAMS_OPT] = Path("pipeline/params.yaml"),
+    set_: Annotated[list[str] | None, SET_OPT] = None,
+) -> None:
+    """Learn a variant from the logged flights; writes paths.models_dir/<variant>/."""
+    from impc.errors import ConfigError
+    from impc.stages import train as stage
+
+    if variant not in ("imu_plus", "mpc_plus", "impc"):
+        raise ConfigError(f"--variant must be imu_plus, mpc_plus or impc, got {variant!r}")
+    if objective not in (None, "bilevel", "replay"):
+        raise ConfigError(f"--objective must be bilevel or replay, got {objective!r}")
+    cfg, paths = stage.load_config(params, set_ or [], variant, objective)  # type: ignore[arg-type]
+    with _progress() as bar:
+        task = bar.add_task(f"train {variant}", total=cfg.trainer.iterations)
+
+        def tick(done: int, total: int, row: dict[str, float]) -> None:
+            errs = " ".join(f"{k[:-4]} {100 * v:+.2f}%" for k, v in row.items() if k.endswith("_err"))
+            desc = f"train {variant} loss {row['loss']:.4g} {errs}"
+            bar.update(task, completed=done, total=total, description=desc)
+
+        out = stage.run(cfg, paths, tick)
+    typer.echo(f"wrote {out}")
+
+
 @app.command()
 @user_errors
 def simulate(

@@ -35,3 +35,17 @@ generate:
   test:
     scenarios: [hover, tilt_10, tilt_15, tilt_20, impulse_10, step_10]
     flights_per_scenario: 2
+
+eval:
+  seed: 4242
+  seeds_per_cell: 10
+  variants: [imu_mpc]
+  mass_factor: 1.5        # the initial guess IMU+MPC and IMU+ +MPC fly with
+  inertia_factor: 1.5
+  initial_cells: [tilt_10, tilt_15, tilt_20]
+  impulse_cells: [impulse_10, impulse_15, impulse_20]
+  step_cells: [step_10, step_15, step_20]
+  sweep:
+    impulse: impulse_10
+    step: step_10
+    speeds_m_s: [10, 15, 20, 25, 30, 35, 40, 45, 50, 60]

@@ -1,0 +1,154 @@
+"""Fly variants through scenario cells, ten seeds each, batched, and score every flight."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import polars as pl
+from torch import Tensor
+
+from impc.dynamics.vehicle import VehicleParams
+from impc.evaluation.variants import Flyable
+from impc.metrics.flight import flight_metrics
+from impc.sim.config import FlightSpec, SimConfig
+from impc.sim.scenario import Scenario, WindSpec
+from impc.sim.simulator import Controller, Estimator, EstimatorFactory, SimResult, fly
+
+F64 = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One cell of a table: a scenario family (``kind``) at one ``level`` (deg or m/s)."""
+
+    kind: str
+    level: float
+    scenario: Scenario
+
+
+def eval_seed(stage_seed: int, cell_index: int, k: int) -> int:
+    """Seed of the k-th flight of a cell; stream 2 is disjoint from generate's 0 and 1."""
+    ss = np.random.SeedSequence([stage_seed, 2, cell_index, k])
+    return int(ss.generate_state(1, np.uint64)[0] >> np.uint64(1))
+
+
+def with_speed(template: Scenario, speed_m_s: float) -> Scenario:
+    """``template`` with its wind speed replaced (for the sweep)."""
+    wind = WindSpec.model_validate({**template.wind.model_dump(), "speed_m_s": speed_m_s})
+    return template.model_copy(update={"wind": wind, "name": f"{template.name}@{speed_m_s:g}"})
+
+
+def fly_cells(
+    flyable: Flyable,
+    cells: Sequence[Cell],
+    seeds_per_cell: int,
+    truth: VehicleParams,
+    sim: SimConfig,
+    stage_seed: int,
+    keep: Callable[[Cell], bool] = lambda c: False,
+    progress: Callable[[int], None] | None = None,
+) -> tuple[pl.DataFrame, dict[tuple[str, float], SimResult]]:
+    """Fly every cell × seed with one variant (one batch per duration) and score the flights.
+
+    Returns:
+        One row per flight (variant, kind, level, seed and the DESIGN §5 metrics), and the
+        simulation results of the cells ``keep`` selects (for figures).
+    """
+    rows: list[dict[str, Any]] = []
+    kept: dict[tuple[str, float], SimResult] = {}
+    by_duration: dict[float, list[int]] = {}
+    for i, c in enumerate(cells):
+        by_duration.setdefault(c.scenario.duration_s, []).append(i)
+    for idx in by_duration.values():
+        specs = [
+            FlightSpec(cells[i].scenario, eval_seed(stage_seed, i, k))
+            for i in idx
+            for k in range(seeds_per_cell)
+        ]
+        res = fly(specs, flyable.make_controller(), truth, sim,
+                  progress=progress, estimator=flyable.estimator)  # fmt: skip
+        for j, i in enumerate(idx):
+            c = cells[i]
+            for k in range(seeds_per_cell):
+                b = j * seeds_per_cell + k
+                m = flight_metrics(res, b)
+                rows.append({
+                    "variant": flyable.variant.value, "kind": c.kind, "level": float(c.level),
+                    "seed": specs[b].seed, **m.as_dict(),
+                })  # fmt: skip
+            if keep(c):
+                sl = slice(j * seeds_per_cell, (j + 1) * seeds_per_cell)
+                kept[(c.kind, float(c.level))] = _subset(res, sl)
+    return pl.DataFrame(rows), kept
+
+
+def _subset(res: SimResult, sl: slice) -> SimResult:
+    return SimResult(
+        t_gt_ns=res.t_gt_ns, t_imu_ns=res.t_imu_ns, t_ctrl_ns=res.t_ctrl_ns,
+        gt_state=res.gt_state[sl], gyro_rad_s=res.gyro_rad_s[sl], accel_m_s2=res.accel_m_s2[sl],
+        estimate=res.estimate[sl], control=res.control[sl], disturbance=res.disturbance[sl],
+        lost=res.lost[sl], lost_time_s=res.lost_time_s[sl], gyro_cov=res.gyro_cov,
+        accel_cov=res.accel_cov,
+    )  # fmt: skip
+
+
+class _TimedController:
+    def __init__(self, inner: Controller, clock: list[float]) -> None:
+        self.inner, self.clock = inner, clock
+
+    def reset(self, batch: int) -> None:
+        self.inner.reset(batch)
+
+    def __call__(self, t_s: float, x_est: Tensor) -> Tensor:
+        t0 = time.perf_counter()
+        out = self.inner(t_s, x_est)
+        self.clock.append(time.perf_counter() - t0)
+        return out
+
+
+class _TimedEstimator:
+    def __init__(self, inner: Estimator, clock: list[float]) -> None:
+        self.inner, self.clock = inner, clock
+
+    def update_block(self, gyro: F64, accel: F64, dt_s: float) -> None:
+        t0 = time.perf_counter()
+        self.inner.update_block(gyro, accel, dt_s)
+        self.clock.append(time.perf_counter() - t0)
+
+    def state12(self) -> F64:
+        t0 = time.perf_counter()
+        out = self.inner.state12()
+        self.clock[-1 if self.clock else 0 :] = [
+            (self.clock[-1] if self.clock else 0.0) + time.perf_counter() - t0
+        ]
+        return out
+
+
+def step_runtime_ms(
+    flyable: Flyable, scenario: Scenario, truth: VehicleParams, sim: SimConfig, seed: int
+) -> tuple[float, float]:
+    """Median controller and estimator time per 50 Hz control step for one flight, ms."""
+    ctrl_clock: list[float] = []
+    est_clock: list[float] = []
+    base: EstimatorFactory | None = flyable.estimator
+
+    def est_factory(R: F64, v: F64, p: F64) -> Estimator:
+        from impc.estimation.strapdown_fast import FastStrapdown
+
+        inner = base(R, v, p) if base is not None else FastStrapdown(R, v, p, truth.gravity_m_s2)
+        return _TimedEstimator(inner, est_clock)
+
+    fly([FlightSpec(scenario, seed)], _TimedController(flyable.make_controller(), ctrl_clock),
+        truth, sim, estimator=est_factory)  # fmt: skip
+    warm = ctrl_clock[5:] or ctrl_clock
+    # est_clock alternates state12 / update_block calls: two entries per control step.
+    per_step = np.add.reduceat(np.asarray(est_clock), np.arange(0, len(est_clock), 2))
+    return 1e3 * float(np.median(warm)), 1e3 * float(np.median(per_step))
+
+
+__all__ = ["Cell", "eval_seed", "fly_cells", "step_runtime_ms", "with_speed"]

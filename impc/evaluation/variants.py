@@ -1,0 +1,123 @@
+"""The controllers the paper compares, built from the trained models on disk.
+
+| variant | estimator | MPC dynamics parameters |
+|---|---|---|
+| ``imu_mpc`` (IMU+MPC) | classic strapdown integrator | initial guess |
+| ``imu_plus_mpc`` (IMU⁺+MPC) | denoiser trained alone (``models/imu_plus``) | initial guess |
+| ``imu_mpc_plus`` (IMU+MPC⁺) | classic strapdown integrator | learned (``models/mpc_plus``) |
+| ``impc`` (iMPC) | denoiser learned jointly (``models/impc``) | learned jointly (``models/impc``) |
+| ``ppo`` (RL) | classic strapdown integrator | — (policy in ``models/ppo``) |
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from dataclasses import dataclass
+from enum import StrEnum
+from pathlib import Path
+
+from impc.control.closed_loop import MPCController
+from impc.control.mpc import MPCConfig
+from impc.dynamics.vehicle import VehicleParams
+from impc.errors import ImpcError
+from impc.sim.simulator import Controller, EstimatorFactory
+
+LEARNED_PARAMS_FILE = "learned_params.json"
+
+
+class Variant(StrEnum):
+    """Evaluated variants (report keys)."""
+
+    IMU_MPC = "imu_mpc"
+    IMU_PLUS_MPC = "imu_plus_mpc"
+    IMU_MPC_PLUS = "imu_mpc_plus"
+    IMPC = "impc"
+    PPO = "ppo"
+
+
+# Which trained model (models_dir/<name>) each variant needs.
+MODEL_OF: dict[Variant, str | None] = {
+    Variant.IMU_MPC: None,
+    Variant.IMU_PLUS_MPC: "imu_plus",
+    Variant.IMU_MPC_PLUS: "mpc_plus",
+    Variant.IMPC: "impc",
+    Variant.PPO: "ppo",
+}
+
+
+@dataclass(frozen=True)
+class Flyable:
+    """A variant ready to fly: a controller factory and an estimator factory."""
+
+    variant: Variant
+    make_controller: Callable[[], Controller]
+    estimator: EstimatorFactory | None
+    believed: VehicleParams | None
+
+
+def model_dir(models_dir: Path, variant: Variant) -> Path | None:
+    """The model folder a variant needs, checked to exist (None for IMU+MPC)."""
+    name = MODEL_OF[variant]
+    if name is None:
+        return None
+    folder = Path(models_dir) / name
+    if not folder.is_dir():
+        raise ImpcError(
+            f"no trained model for variant {variant.value} "
+            f"(run: impc-pipeline train --variant {name})",
+            folder,
+        )
+    return folder
+
+
+def learned_vehicle(folder: Path, base: VehicleParams) -> VehicleParams:
+    """``base`` with the mass and inertia of ``folder/learned_params.json``."""
+    path = folder / LEARNED_PARAMS_FILE
+    if not path.is_file():
+        raise ImpcError("missing learned_params.json", folder)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+        mass = float(data["mass_kg"])
+        J = tuple(tuple(float(v) for v in row) for row in data["inertia_kgm2"])
+    except (ValueError, KeyError, TypeError) as exc:
+        raise ImpcError(f"unreadable learned parameters ({exc})", path) from None
+    return VehicleParams(
+        mass_kg=mass,
+        inertia_kgm2=(J[0], J[1], J[2]),  # type: ignore[arg-type]
+        arm_length_m=base.arm_length_m,
+        arm_angle_rad=base.arm_angle_rad,
+        rotor_thrust_min_n=base.rotor_thrust_min_n,
+        rotor_thrust_max_n=base.rotor_thrust_max_n,
+        yaw_moment_coeff_m=base.yaw_moment_coeff_m,
+        gravity_m_s2=base.gravity_m_s2,
+    )
+
+
+def learned_estimator(folder: Path) -> EstimatorFactory:
+    """The denoiser-based onboard estimator saved in ``folder``."""
+    from impc.learn.onboard import load_denoised_estimator
+
+    return load_denoised_estimator(folder)
+
+
+def load(variant: Variant, models_dir: Path, guess: VehicleParams, mpc: MPCConfig) -> Flyable:
+    """Build ``variant`` from ``models_dir``; ``guess`` is the initial-guess vehicle."""
+    folder = model_dir(models_dir, variant)
+    if variant is Variant.PPO:
+        from impc.learn.ppo import PPOController
+
+        assert folder is not None
+        return Flyable(variant, lambda: PPOController(folder), None, None)
+    believed = guess
+    estimator: EstimatorFactory | None = None
+    if variant in (Variant.IMU_MPC_PLUS, Variant.IMPC):
+        assert folder is not None
+        believed = learned_vehicle(folder, guess)
+    if variant in (Variant.IMU_PLUS_MPC, Variant.IMPC):
+        assert folder is not None
+        estimator = learned_estimator(folder)
+    return Flyable(variant, lambda: MPCController(believed, mpc), estimator, believed)
+
+
+__all__ = ["MODEL_OF", "Flyable", "Variant", "learned_vehicle", "load", "model_dir"]

@@ -1,0 +1,109 @@
+"""Tables laid out like the paper's, our mean ± std beside the paper's own numbers."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+import polars as pl
+
+from impc.io.atomic import atomic_file
+from impc.report import paper
+
+METRICS = (
+    ("settling_time_s", "ST (s)", 1.0),
+    ("rmse_deg", "RMSE (°)", 1.0),
+    ("rmse_after_settle_deg", "RMSE from ST (°)", 1.0),
+    ("sse_deg", "SSE (°)", 1.0),
+    ("imu_rmse_rad", "IMU (1e-3 rad)", 1e3),
+)
+
+
+def aggregate(flights: pl.DataFrame) -> pl.DataFrame:
+    """Mean and std over the seeds of each (variant, kind, level); lost flights are counted
+    and left out of the means."""
+    aggs: list[pl.Expr] = [pl.len().alias("flights"), pl.col("lost_control").sum().alias("lost")]
+    for col, _, scale in METRICS:
+        kept = pl.col(col).filter(~pl.col("lost_control")) * scale
+        aggs += [kept.mean().alias(f"{col}_mean"), kept.std().alias(f"{col}_std")]
+    return flights.group_by("variant", "kind", "level", maintain_order=True).agg(aggs)
+
+
+def _pm(mean: float | None, std: float | None) -> str:
+    if mean is None or (isinstance(mean, float) and math.isnan(mean)):
+        return "✗"
+    s = 0.0 if std is None or math.isnan(std) else std
+    return f"{mean:.3f} ± {s:.3f}"
+
+
+def _paper(v: float | None) -> str:
+    return "✗" if v is None else f"{v:.3f}"
+
+
+def _cell(agg: pl.DataFrame, variant: str, kind: str, level: float) -> dict[str, object] | None:
+    rows = agg.filter(
+        (pl.col("variant") == variant) & (pl.col("kind") == kind) & (pl.col("level") == level)
+    ).to_dicts()
+    return rows[0] if rows else None
+
+
+def table1(agg: pl.DataFrame, variants: Sequence[str]) -> pl.DataFrame:
+    """Table 1: initial attitude 10/15/20° — ST, RMSE, SSE, IMU per variant, ours vs paper."""
+    out = []
+    for v in variants:
+        for deg in (10, 15, 20):
+            c = _cell(agg, v, "initial", float(deg))
+            ref = paper.TABLE1_INITIAL.get(v, {}).get(deg)
+            row: dict[str, object] = {"method": paper.VARIANT_LABELS[v], "initial (°)": deg}
+            row["lost"] = "" if c is None else f"{c['lost']}/{c['flights']}"
+            for i, (col, label, _) in enumerate((METRICS[0], METRICS[2], METRICS[3], METRICS[4])):
+                row[f"{label} ours"] = "" if c is None else _pm(c[f"{col}_mean"], c[f"{col}_std"])  # type: ignore[arg-type]
+                row[f"{label} paper"] = _paper(ref[i]) if ref else ""
+            row["RMSE whole flight (°)"] = (
+                "" if c is None else _pm(c["rmse_deg_mean"], c["rmse_deg_std"])  # type: ignore[arg-type]
+            )
+            out.append(row)
+    return pl.DataFrame(out)
+
+
+def table2(agg: pl.DataFrame, variants: Sequence[str], speeds: Sequence[int]) -> pl.DataFrame:
+    """Table 2: impulse and step gusts at each speed, ours vs the paper (Customized rows)."""
+    out = []
+    for speed in speeds:
+        for v in variants:
+            row: dict[str, object] = {"wind (m/s)": speed, "method": paper.VARIANT_LABELS[v]}
+            for kind in ("impulse", "step"):
+                c = _cell(agg, v, kind, float(speed))
+                ref = paper.TABLE2_WIND[kind].get(speed, {}).get(v, ())
+                row[f"{kind} lost"] = "" if c is None else f"{c['lost']}/{c['flights']}"
+                for i, (col, label, _) in enumerate(
+                    (METRICS[0], METRICS[2], METRICS[3], METRICS[4])
+                ):
+                    ours = "" if c is None else _pm(c[f"{col}_mean"], c[f"{col}_std"])  # type: ignore[arg-type]
+                    row[f"{kind} {label} ours"] = ours
+                    row[f"{kind} {label} paper"] = (
+                        "✗" if ref is None else (_paper(ref[i]) if ref else "")
+                    )
+            out.append(row)
+    return pl.DataFrame(out)
+
+
+def to_markdown(df: pl.DataFrame) -> str:
+    """A GitHub-flavoured Markdown table of ``df`` (values as strings)."""
+    cols = df.columns
+    lines = ["| " + " | ".join(cols) + " |", "|" + "|".join("---" for _ in cols) + "|"]
+    for row in df.iter_rows():
+        lines.append("| " + " | ".join("" if v is None else str(v) for v in row) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def write_table(df: pl.DataFrame, stem: Path) -> None:
+    """Write ``stem.csv`` and ``stem.md`` atomically."""
+    with atomic_file(stem.with_suffix(".csv")) as tmp:
+        df.write_csv(tmp)
+    with atomic_file(stem.with_suffix(".md")) as tmp:
+        tmp.write_text(to_markdown(df), encoding="utf-8")
+
+
+__all__ = ["METRICS", "aggregate", "table1", "table2", "to_markdown", "write_table"]

@@ -1,0 +1,183 @@
+"""Stage ``eval``: fly every variant through the paper's scenarios; tables, figures, report.
+
+Reads section ``eval`` (:class:`EvalConfig`) and ``paths`` of ``params.yaml`` and the trained
+models; writes ``<reports_dir>/``: ``metrics.json`` (DVC metrics), ``flights.csv`` (every
+flight), ``table1_initial.{md,csv}``, ``table2_wind.{md,csv}``, ``breaking_speeds.{md,csv}``,
+``runtime.{md,csv}``, PNG figures and ``report.md``. All of it is built in a temporary
+folder and renamed when complete.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import polars as pl
+from pydantic import BaseModel, ConfigDict, Field
+
+from impc.control.mpc import MPCConfig
+from impc.dynamics.vehicle import VehicleParams
+from impc.errors import ConfigError, ImpcError
+from impc.evaluation.grid import Cell, fly_cells, step_runtime_ms
+from impc.evaluation.sweep import breaking_speeds, sweep_cells
+from impc.evaluation.variants import Variant, load
+from impc.io.atomic import atomic_dir
+from impc.report import paper
+from impc.report.eval_figures import write_figures
+from impc.report.tables import aggregate, table1, table2, to_markdown, write_table
+from impc.sim.config import SimConfig
+from impc.sim.scenario import Scenario, load_scenario
+from impc.sim.simulator import SimResult
+from impc.stages.config import StageConfig, load_section
+
+
+class SweepConfig(StageConfig):
+    """The wind-speed sweep."""
+
+    impulse: str = Field("impulse_10", description="template scenario of the impulse sweep")
+    step: str = Field("step_10", description="template scenario of the step sweep")
+    speeds_m_s: list[float] = Field(description="wind speeds flown, m/s, increasing")
+
+
+class EvalConfig(StageConfig):
+    """Section ``eval`` of ``params.yaml``."""
+
+    seed: int = Field(description="stage seed (flights are disjoint from generate's)")
+    seeds_per_cell: int = Field(10, ge=1, description="flights per table cell")
+    variants: list[Variant] = Field(description="variants to fly (missing models are errors)")
+    mass_factor: float = Field(1.5, gt=0, description="initial-guess mass = truth × factor")
+    inertia_factor: float = Field(1.5, gt=0, description="initial-guess inertia = truth × factor")
+    initial_cells: list[str] = Field(description="scenarios of Table 1 (initial attitude)")
+    impulse_cells: list[str] = Field(description="scenarios of Table 2, impulse gusts")
+    step_cells: list[str] = Field(description="scenarios of Table 2, step gusts")
+    sweep: SweepConfig
+
+
+class EvalPaths(BaseModel):
+    """The keys of section ``paths`` this stage uses."""
+
+    model_config = ConfigDict(extra="ignore")
+
+    scenarios_dir: Path
+    models_dir: Path
+    reports_dir: Path
+
+
+def load_config(params: Path, overrides: list[str] | None = None) -> tuple[EvalConfig, EvalPaths]:
+    """Sections ``eval`` (with overrides) and ``paths``."""
+    cfg = load_section(EvalConfig, params, "eval", overrides)
+    if cfg.sweep.speeds_m_s != sorted(cfg.sweep.speeds_m_s) or not cfg.sweep.speeds_m_s:
+        raise ConfigError("eval.sweep.speeds_m_s must be a non-empty increasing list", params)
+    return cfg, load_section(EvalPaths, params, "paths")
+
+
+def _level(kind: str, sc: Scenario) -> float:
+    return float(sc.initial_euler_deg[0]) if kind == "initial" else float(sc.wind.speed_m_s)
+
+
+def plan_cells(cfg: EvalConfig, scenarios_dir: Path) -> list[Cell]:
+    """Every cell of the tables and the sweep, scenarios validated."""
+    cells: list[Cell] = []
+    for kind, names in (("initial", cfg.initial_cells), ("impulse", cfg.impulse_cells),
+                        ("step", cfg.step_cells)):  # fmt: skip
+        for name in names:
+            sc = load_scenario(scenarios_dir / f"{name}.yaml")
+            cells.append(Cell(kind, _level(kind, sc), sc))
+    for kind, name in (("impulse", cfg.sweep.impulse), ("step", cfg.sweep.step)):
+        cells += sweep_cells(
+            kind, load_scenario(scenarios_dir / f"{name}.yaml"), cfg.sweep.speeds_m_s
+        )
+    if not cells:
+        raise ConfigError("eval: no cells to fly (all scenario lists are empty)")
+    return cells
+
+
+def run(
+    cfg: EvalConfig, paths: EvalPaths, progress: Callable[[str, int, int], None] | None = None
+) -> dict[str, Any]:
+    """Fly, score and report; return the metrics written to ``metrics.json``."""
+    truth = VehicleParams()
+    guess = truth.scaled(cfg.mass_factor, cfg.inertia_factor)
+    cells = plan_cells(cfg, paths.scenarios_dir)
+    flyables = [load(v, paths.models_dir, guess, MPCConfig()) for v in cfg.variants]
+    sim = SimConfig()
+    n_ctrl = sum(round(c.scenario.duration_s * sim.control_rate_hz) for c in cells)
+    frames: list[pl.DataFrame] = []
+    kept: dict[str, dict[tuple[str, float], SimResult]] = {}
+    runtime = []
+    for vi, fl in enumerate(flyables):
+
+        def tick(k: int, vi: int = vi, name: str = fl.variant.value) -> None:
+            if progress is not None:
+                progress(name, vi * n_ctrl + k, len(flyables) * n_ctrl)
+
+        df, keep = fly_cells(fl, cells, cfg.seeds_per_cell, truth, sim, cfg.seed,
+                             keep=lambda c: c.kind != "initial" or c.level == 20.0,
+                             progress=tick)  # fmt: skip
+        frames.append(df)
+        kept[fl.variant.value] = keep
+        ctrl_ms, est_ms = step_runtime_ms(fl, cells[0].scenario, truth, sim, cfg.seed)
+        runtime.append({"variant": fl.variant.value, "controller_ms": ctrl_ms,
+                        "estimator_ms": est_ms, "step_ms": ctrl_ms + est_ms,
+                        "sustained_rate_hz": 1e3 / (ctrl_ms + est_ms)})  # fmt: skip
+    flights = pl.concat(frames)
+    if flights.is_empty():
+        raise ImpcError("eval: the flight set is empty")
+    agg = aggregate(flights)
+    names = [v.value for v in cfg.variants]
+    t1 = table1(agg, [v for v in names if v != "ppo"])
+    speeds = sorted({int(c.level) for c in cells if c.kind in ("impulse", "step")})
+    t2 = table2(agg, names, speeds)
+    br = breaking_speeds(flights)
+    rt = pl.DataFrame(runtime)
+    metrics = _metrics(agg, br, rt)
+    with atomic_dir(paths.reports_dir) as out:
+        flights.write_csv(out / "flights.csv")
+        write_table(t1, out / "table1_initial")
+        write_table(t2, out / "table2_wind")
+        write_table(br, out / "breaking_speeds")
+        write_table(rt, out / "runtime")
+        figures = write_figures(kept, paths.models_dir, out)
+        (out / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True) + "\n")
+        (out / "report.md").write_text(_report(t1, t2, br, rt, figures, cfg), encoding="utf-8")
+    return metrics
+
+
+def _metrics(agg: pl.DataFrame, br: pl.DataFrame, rt: pl.DataFrame) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for r in agg.to_dicts():
+        cell = out.setdefault(r["variant"], {}).setdefault(f"{r['kind']}_{r['level']:g}", {})
+        for k, v in r.items():
+            if k not in ("variant", "kind", "level"):
+                cell[k] = None if v is None or v != v else v
+    for r in br.to_dicts():
+        out.setdefault(r["variant"], {})[f"breaking_speed_{r['kind']}_m_s"] = (
+            None if r["breaking_speed_m_s"] != r["breaking_speed_m_s"] else r["breaking_speed_m_s"]
+        )
+    for r in rt.to_dicts():
+        out.setdefault(r["variant"], {})["step_runtime_ms"] = r["step_ms"]
+    return out
+
+
+def _report(t1: pl.DataFrame, t2: pl.DataFrame, br: pl.DataFrame, rt: pl.DataFrame,
+            figures: list[tuple[str, str]], cfg: EvalConfig) -> str:  # fmt: skip
+    parts = [
+        "# Evaluation report\n",
+        f"Closed loop on the simulator, {cfg.seeds_per_cell} seeds per cell (mean ± std over "
+        "the flights that kept control; lost flights are counted). Paper columns: He, Qiu, "
+        "Geng (L4DC 2025), Tables 1–2, customised simulation.\n",
+        "## Table 1: initial attitude on all three axes\n", to_markdown(t1),
+        "## Table 2: impulse and step wind gusts\n", to_markdown(t2),
+        "## Wind sweep: speed at which each variant loses control\n",
+        f"Paper: iMPC impulse {paper.BREAKING_SPEED_M_S['impulse']['impc']:g} m/s, step "
+        f"{paper.BREAKING_SPEED_M_S['step']['impc']:g} m/s; PPO 15 m/s.\n", to_markdown(br),
+        "## Runtime per 50 Hz control step (B = 1)\n", to_markdown(rt),
+        "## Figures\n",
+    ]  # fmt: skip
+    parts += [f"### {title}\n\n![{title}]({name})\n" for title, name in figures]
+    return "\n".join(parts)
+
+
+__all__ = ["EvalConfig", "EvalPaths", "load_config", "plan_cells", "run"]
