@@ -189,7 +189,9 @@ def train(
         task = bar.add_task(f"train {variant}", total=cfg.trainer.iterations)
 
         def tick(done: int, total: int, row: dict[str, float]) -> None:
-            errs = " ".join(f"{k[:-4]} {100 * v:+.2f}%" for k, v in row.items() if k.endswith("_err"))
+            errs = " ".join(
+                f"{k[:-4]} {100 * v:+.2f}%" for k, v in row.items() if k.endswith("_err")
+            )
             desc = f"train {variant} loss {row['loss']:.4g} {errs}"
             bar.update(task, completed=done, total=total, description=desc)
 

@@ -1,0 +1,296 @@
+r"""Offline training of the variants (DESIGN §5) from logged steps.
+
+* ``mpc_plus``: learnable :class:`~impc.dynamics.params.RigidBodyParams` (log-mass,
+  Cholesky inertia) from the initial guess, classic integrator, objective ``replay`` or
+  ``bilevel`` (:mod:`impc.learn.objectives`).
+* ``imu_plus``: the denoiser alone, supervised on ground-truth attitude and velocity
+  increments (AirIMU); the parameters stay at the initial guess.
+* ``impc``: denoiser and parameters jointly: ``U`` of the objective through the denoised
+  ``x^I_{k+1}`` plus ``supervised_weight`` × the supervision where ground truth exists. The
+  one-step ``U`` alone is blind to a constant gyro correction (``x^I_k`` carries the same
+  bias, detached, so it cancels in ``x^I_{k+1} − x_{k+1}``); the supervision is what lets
+  the network learn the IMU unit's fixed turn-on bias.
+
+Adam on every parameter, cosine learning-rate decay; each iteration uses all steps or a
+seeded random subset (``steps_per_batch``). Deterministic given ``seed``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import torch
+from pydantic import BaseModel, ConfigDict, Field
+from torch import Tensor
+
+from impc.control.mpc import MPC, MPCConfig
+from impc.dynamics.params import RigidBodyParams
+from impc.dynamics.rotation import euler_to_matrix
+from impc.dynamics.state import EULER
+from impc.dynamics.vehicle import VehicleParams
+from impc.errors import ImpcError
+from impc.estimation.preintegration import rotation_error
+from impc.learn.dataset import StepData
+from impc.learn.denoiser import DenoiserConfig, ImuDenoiser
+from impc.learn.objectives import (
+    LossConfig,
+    bilevel_prediction,
+    imu_next,
+    imu_states,
+    replay_prediction,
+    step_loss,
+    supervised_loss,
+)
+
+Variant = Literal["imu_plus", "mpc_plus", "impc"]
+Objective = Literal["replay", "bilevel"]
+
+
+class TrainerConfig(BaseModel):
+    """How to train one variant."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    variant: Variant = Field("mpc_plus", description="imu_plus | mpc_plus | impc")
+    objective: Objective = Field("replay", description="replay (logged u) | bilevel (d-MPC)")
+    seed: int = Field(0, description="seed of the network init and of step subsampling")
+    iterations: int = Field(400, ge=1, description="optimiser iterations")
+    steps_per_batch: int = Field(0, ge=0, description="steps per iteration; 0: all steps")
+    lr_params: float = Field(0.05, gt=0, description="Adam step on log-mass / log-Cholesky")
+    lr_network: float = Field(3e-3, gt=0, description="Adam step on the denoiser")
+    supervised_weight: float = Field(1.0, ge=0, description="impc: weight of the supervision")
+    initial_mass_factor: float = Field(1.5, gt=0, description="initial mass = nominal × factor")
+    initial_inertia_factor: float = Field(1.5, gt=0, description="initial J = nominal × factor")
+    learn_off_diagonal: bool = Field(True, description="learn the inertia's products too")
+    checkpoint_every: int = Field(50, ge=1, description="iterations between checkpoints")
+    mpc_horizon: int = Field(20, ge=1, description="bilevel: MPC horizon N")
+    loss: LossConfig = Field(default_factory=LossConfig)
+    denoiser: DenoiserConfig = Field(default_factory=DenoiserConfig)
+
+    @property
+    def learns_params(self) -> bool:
+        """Whether mass and inertia are trained."""
+        return self.variant != "imu_plus"
+
+    @property
+    def uses_denoiser(self) -> bool:
+        """Whether the variant has a denoiser."""
+        return self.variant != "mpc_plus"
+
+
+@dataclass
+class TrainState:
+    """Everything a checkpoint holds."""
+
+    params: RigidBodyParams
+    denoiser: ImuDenoiser | None
+    optimizer: torch.optim.Adam
+    scheduler: torch.optim.lr_scheduler.LRScheduler
+    generator: torch.Generator
+    iteration: int = 0
+    curves: list[dict[str, float]] = field(default_factory=list)
+
+
+def initial_vehicle(cfg: TrainerConfig, nominal: VehicleParams | None = None) -> VehicleParams:
+    """The initial guess: the nominal vehicle scaled by the configured factors."""
+    return (nominal or VehicleParams()).scaled(cfg.initial_mass_factor, cfg.initial_inertia_factor)
+
+
+def make_state(cfg: TrainerConfig, nominal: VehicleParams | None = None) -> TrainState:
+    """Fresh parameters, network (seeded init) and optimiser."""
+    guess = initial_vehicle(cfg, nominal)
+    params = RigidBodyParams(
+        guess.mass_kg, guess.inertia_kgm2, learn_off_diagonal=cfg.learn_off_diagonal
+    )
+    params.requires_grad_(cfg.learns_params)
+    den = None
+    groups: list[dict[str, Any]] = []
+    if cfg.learns_params:
+        groups.append({"params": list(params.parameters()), "lr": cfg.lr_params})
+    if cfg.uses_denoiser:
+        with torch.random.fork_rng():
+            torch.manual_seed(cfg.seed)
+            den = ImuDenoiser(cfg.denoiser)
+        groups.append({"params": list(den.parameters()), "lr": cfg.lr_network})
+    opt = torch.optim.Adam(groups)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, cfg.iterations, eta_min=0.0)
+    gen = torch.Generator().manual_seed(cfg.seed)
+    return TrainState(params, den, opt, sched, gen)
+
+
+def param_errors(params: RigidBodyParams, truth: VehicleParams | None) -> dict[str, float]:
+    """Mass and inertia, and their relative errors vs ``truth`` (principal axes: diagonal)."""
+    with torch.no_grad():
+        m, J = params()
+    out = {"mass_kg": float(m)} | {f"J{a}{a}_kgm2": float(J[i, i]) for i, a in enumerate("xyz")}
+    if truth is not None:
+        Jt = torch.tensor(truth.inertia_kgm2, dtype=torch.float64)
+        out["mass_err"] = float(m) / truth.mass_kg - 1.0
+        for i, a in enumerate("xyz"):
+            out[f"J{a}{a}_err"] = float(J[i, i] / Jt[i, i]) - 1.0
+    return out
+
+
+def corrected_imu(state: TrainState, data: StepData) -> Tensor:
+    """The flights' IMU (F, n_max, 6), denoised when the variant has a denoiser."""
+    if state.denoiser is None:
+        return data.imu
+    out: Tensor = state.denoiser(data.imu).imu
+    return out
+
+
+def attitude_rmse_rad(data: StepData, imu: Tensor) -> float:
+    """RMS attitude error (rad) at the control instants of ``imu`` integrated vs truth."""
+    if data.truth_R is None:
+        return math.nan
+    with torch.no_grad():
+        x = imu_states(data, imu)
+        e = rotation_error(euler_to_matrix(x[:, EULER]), data.truth_R)
+    return float(e.norm(dim=-1).pow(2).mean().sqrt())
+
+
+def batch_loss(
+    cfg: TrainerConfig, state: TrainState, data: StepData, mpc: MPC | None
+) -> tuple[Tensor, StepData]:
+    """The loss of one iteration on a (sub)batch of steps, and the batch."""
+    S = data.n_steps
+    if 0 < cfg.steps_per_batch < S:
+        idx = torch.randperm(S, generator=state.generator)[: cfg.steps_per_batch].sort().values
+        batch = data.subset(idx)
+    else:
+        batch = data
+    imu = corrected_imu(state, data)
+    x_k = batch.estimate if state.denoiser is None else imu_states(batch, imu)
+    sup = None
+    if cfg.uses_denoiser and batch.truth is not None:
+        sup = supervised_loss(batch, imu, cfg.loss).mean()
+    if cfg.variant == "imu_plus":
+        if sup is None:
+            raise ImpcError("imu_plus is supervised on ground truth; the logs have none")
+        return sup, batch
+    x_meas = imu_next(batch, x_k, imu)
+    if cfg.objective == "bilevel":
+        assert mpc is not None
+        x_pred = bilevel_prediction(x_k, state.params, mpc)
+    else:
+        x_pred = replay_prediction(x_k, batch.control, state.params, batch.dt_ctrl_s)
+    loss = step_loss(x_meas, x_pred, cfg.loss).mean()
+    if sup is not None and cfg.supervised_weight > 0:
+        loss = loss + cfg.supervised_weight * sup
+    return loss, batch
+
+
+def save_checkpoint(state: TrainState, path: Path) -> None:
+    """Write a resumable checkpoint (torch.save) to ``path`` atomically."""
+    blob = {
+        "params": state.params.state_dict(),
+        "denoiser": None if state.denoiser is None else state.denoiser.state_dict(),
+        "optimizer": state.optimizer.state_dict(),
+        "scheduler": state.scheduler.state_dict(),
+        "generator": state.generator.get_state(),
+        "iteration": state.iteration,
+        "curves": state.curves,
+    }
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    torch.save(blob, tmp)
+    tmp.replace(path)
+
+
+def load_checkpoint(state: TrainState, path: Path) -> None:
+    """Restore ``state`` in place from :func:`save_checkpoint`'s file."""
+    blob = torch.load(path, weights_only=False)
+    state.params.load_state_dict(blob["params"])
+    if state.denoiser is not None and blob["denoiser"] is not None:
+        state.denoiser.load_state_dict(blob["denoiser"])
+    state.optimizer.load_state_dict(blob["optimizer"])
+    state.scheduler.load_state_dict(blob["scheduler"])
+    state.generator.set_state(blob["generator"])
+    state.iteration = int(blob["iteration"])
+    state.curves = list(blob["curves"])
+
+
+Progress = Callable[[int, int, dict[str, float]], None]
+
+
+def train(
+    data: StepData,
+    cfg: TrainerConfig,
+    *,
+    checkpoint: Path | None = None,
+    progress: Progress | None = None,
+    nominal: VehicleParams | None = None,
+    state: TrainState | None = None,
+) -> TrainState:
+    """Train ``cfg.variant`` on ``data``; resume from ``checkpoint`` if it exists.
+
+    Args:
+        data: the logged steps.
+        cfg: trainer settings.
+        checkpoint: file for resumable checkpoints (None: none written).
+        progress: called after each iteration with (done, total, last curve row).
+        nominal: vehicle the initial guess scales (default: the Iris).
+        state: continue from this state instead of a fresh one (on-policy rounds).
+
+    Returns:
+        The final state (parameters, network, curves).
+
+    Raises:
+        ImpcError: a non-finite loss (the last good checkpoint is kept; message names the
+            iteration), or imu_plus without ground truth.
+    """
+    torch.manual_seed(cfg.seed)
+    if state is None:
+        state = make_state(cfg, nominal)
+        if checkpoint is not None and checkpoint.is_file():
+            load_checkpoint(state, checkpoint)
+    truth = data.true_vehicle()
+    mpc = None
+    if cfg.objective == "bilevel" and cfg.variant != "imu_plus":
+        mpc = MPC(nominal or VehicleParams(), MPCConfig(
+            horizon=cfg.mpc_horizon, dt_s=data.dt_ctrl_s, warm_start=False))  # fmt: skip
+    start = state.iteration
+    for it in range(start, cfg.iterations):
+        state.optimizer.zero_grad()
+        try:
+            loss, _ = batch_loss(cfg, state, data, mpc)
+            value = float(loss.detach())
+        except (RuntimeError, ValueError):  # e.g. a singular inertia after a divergent step
+            value = math.nan
+        if not math.isfinite(value):
+            where = ""
+            if checkpoint is not None:
+                where = f"; last good checkpoint (iteration {state.iteration}) kept in {checkpoint}"
+            raise ImpcError(f"non-finite loss {value} at batch {it}{where}")
+        loss.backward()  # type: ignore[no-untyped-call]
+        state.optimizer.step()
+        state.scheduler.step()
+        state.iteration = it + 1
+        row = {"iteration": float(it + 1), "loss": value} | param_errors(state.params, truth)
+        state.curves.append(row)
+        if checkpoint is not None and (state.iteration % cfg.checkpoint_every == 0):
+            save_checkpoint(state, checkpoint)
+        if progress is not None:
+            progress(state.iteration, cfg.iterations, row)
+    return state
+
+
+__all__ = [
+    "Objective",
+    "TrainState",
+    "TrainerConfig",
+    "Variant",
+    "attitude_rmse_rad",
+    "batch_loss",
+    "corrected_imu",
+    "initial_vehicle",
+    "load_checkpoint",
+    "make_state",
+    "param_errors",
+    "save_checkpoint",
+    "train",
+]
