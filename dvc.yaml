@@ -43,3 +43,81 @@ stages:
           - paths.real_dir
     outs:
       - ${paths.real_dir}
+
+  train:
+    foreach: [imu_plus, mpc_plus, impc]
+    do:
+      cmd: impc-pipeline train --variant ${item} --params pipeline/params.yaml
+      deps:
+        - ${paths.sim_dir}
+        - impc/learn
+        - impc/estimation
+        - impc/dynamics
+        - impc/control
+        - impc/io
+        - impc/report
+        - impc/stages/train.py
+        - impc/stages/config.py
+      params:
+        - pipeline/params.yaml:
+            - train
+            - paths.sim_dir
+            - paths.models_dir
+      outs:
+        - ${paths.models_dir}/${item}
+
+  train_ppo:
+    cmd: impc-pipeline train --variant ppo --params pipeline/params.yaml
+    deps:
+      - impc/learn/ppo.py
+      - impc/learn/ppo_env.py
+      - impc/sim
+      - impc/dynamics
+      - impc/sensors
+      - impc/estimation
+      - impc/stages/train_ppo.py
+    params:
+      - pipeline/params.yaml:
+          - ppo
+          - paths.models_dir
+    outs:
+      - ${paths.models_dir}/ppo
+
+  eval:
+    cmd: impc-pipeline eval --params pipeline/params.yaml
+    deps:
+      - ${paths.scenarios_dir}
+      - ${paths.models_dir}/imu_plus
+      - ${paths.models_dir}/mpc_plus
+      - ${paths.models_dir}/impc
+      - ${paths.models_dir}/ppo
+      - impc/evaluation
+      - impc/report
+      - impc/sim
+      - impc/control
+      - impc/learn
+      - impc/metrics
+      - impc/stages/evaluate.py
+    params:
+      - pipeline/params.yaml:
+          - eval
+          - paths.scenarios_dir
+          - paths.models_dir
+          - paths.reports_dir
+    outs:
+      - ${paths.reports_dir}
+
+# Files inside the stage outputs that DVC shows as metrics and plots.
+metrics:
+  - ${paths.reports_dir}/metrics.json
+
+plots:
+  - ${paths.models_dir}/imu_plus/curves.csv:
+      x: iteration
+  - ${paths.models_dir}/mpc_plus/curves.csv:
+      x: iteration
+  - ${paths.models_dir}/impc/curves.csv:
+      x: iteration
+  - ${paths.models_dir}/ppo/learning_curve.csv:
+      x: env_steps
+      y: mean_episode_reward

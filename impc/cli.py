@@ -169,7 +169,7 @@ def evaluate(
 @app.command()
 @user_errors
 def train(
-    variant: Annotated[str, typer.Option(help="imu_plus, mpc_plus or impc")] = "mpc_plus",
+    variant: Annotated[str, typer.Option(help="imu_plus, mpc_plus, impc or ppo")] = "mpc_plus",
     objective: Annotated[
         str | None, typer.Option(help="bilevel or replay (default: train.trainer.objective)")
     ] = None,
@@ -180,8 +180,18 @@ def train(
     from impc.errors import ConfigError
     from impc.stages import train as stage
 
+    if variant == "ppo":
+        from impc.stages import train_ppo
+
+        pcfg, ppaths = train_ppo.load_config(params, set_ or [])
+        res = train_ppo.run(pcfg, ppaths)
+        typer.echo(
+            f"wrote {res.out_dir}: {res.env_steps} env steps in {res.wall_s:.1f} s, reached its "
+            f"final reward after {res.steps_to_final} steps ({res.wall_s_to_final:.1f} s)"
+        )
+        return
     if variant not in ("imu_plus", "mpc_plus", "impc"):
-        raise ConfigError(f"--variant must be imu_plus, mpc_plus or impc, got {variant!r}")
+        raise ConfigError(f"--variant must be imu_plus, mpc_plus, impc or ppo, got {variant!r}")
     if objective not in (None, "bilevel", "replay"):
         raise ConfigError(f"--objective must be bilevel or replay, got {objective!r}")
     cfg, paths = stage.load_config(params, set_ or [], variant, objective)  # type: ignore[arg-type]

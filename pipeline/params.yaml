@@ -36,10 +36,49 @@ generate:
     scenarios: [hover, tilt_10, tilt_15, tilt_20, impulse_10, step_10]
     flights_per_scenario: 2
 
+train:
+  data_dir: null          # flights to learn from; null: <paths.sim_dir>/train
+  trainer:
+    variant: mpc_plus     # overridden by `impc-pipeline train --variant`
+    objective: replay     # replay (logged control) | bilevel (re-solved d-MPC); see docs/TRAINING.md
+    seed: 0
+    iterations: 400
+    steps_per_batch: 0    # 0: every logged step in each batch
+    lr_params: 0.05
+    lr_network: 0.001
+    supervised_weight: 1.0
+    initial_mass_factor: 1.5      # start 50 % off the truth
+    initial_inertia_factor: 1.5
+    learn_off_diagonal: true
+    checkpoint_every: 50
+    mpc_horizon: 20
+    loss:
+      attitude_weight: 1.0e4
+      rate_weight: 1.0e3
+      velocity_weight: 1.0e3
+      position_weight: 0.0
+      robust: cauchy
+      huber_delta: 2.0
+    denoiser:
+      window: 10
+      encoder_width: 64
+      decoder_width: 64
+      gyro_scale_rad_s: 0.01
+      accel_scale_m_s2: 0.1
+      covariance_head: false
+
+ppo:                      # `impc-pipeline train --variant ppo`: RL baseline on the simulator
+  total_timesteps: 600000
+  n_envs: 16
+  seed: 0
+  env:
+    max_wind_m_s: 10.0    # the paper trains PPO with wind up to 10 m/s only
+    max_initial_deg: 20.0
+
 eval:
   seed: 4242
   seeds_per_cell: 10
-  variants: [imu_mpc]
+  variants: [imu_mpc, imu_plus_mpc, imu_mpc_plus, impc, ppo]
   mass_factor: 1.5        # the initial guess IMU+MPC and IMU+ +MPC fly with
   inertia_factor: 1.5
   initial_cells: [tilt_10, tilt_15, tilt_20]

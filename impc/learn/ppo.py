@@ -5,7 +5,7 @@ attitude, wind up to 10 m/s) and writes, atomically, to ``out_dir``:
 
 - ``policy.zip``: the SB3 model; ``config.json``: the training config, the vehicle and the
   package versions (what :class:`PPOController` needs to rebuild the maps);
-- ``learning_curve.csv`` (one row per rollout: ``env_steps, wall_s, mean_episode_reward,
+- ``learning_curve.csv`` (one row per rollout: ``env_steps, mean_episode_reward,
   lost_fraction, mean_final_tilt_deg, episodes``) and ``learning_curve.png``;
 - ``summary.json``: final performance, wall time, env steps/s, and the wall time and env
   steps at which the smoothed reward first came within ``near_final_frac`` of its final
@@ -21,6 +21,7 @@ import csv
 import dataclasses
 import json
 import time
+import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -48,7 +49,6 @@ CURVE_PNG = "learning_curve.png"
 SUMMARY_FILE = "summary.json"
 CURVE_COLUMNS = (
     "env_steps",
-    "wall_s",
     "mean_episode_reward",
     "lost_fraction",
     "mean_final_tilt_deg",
@@ -248,7 +248,8 @@ def _write_curve(rows: list[dict[str, float]], csv_path: Path, png_path: Path, m
         w = csv.DictWriter(fh, fieldnames=list(CURVE_COLUMNS))
         w.writeheader()
         for r in rows:
-            w.writerow({k: int(r[k]) if k in ("env_steps", "episodes") else r[k] for k in r})
+            w.writerow({k: int(r[k]) if k in ("env_steps", "episodes") else r[k]
+                        for k in CURVE_COLUMNS})  # fmt: skip
     import matplotlib
 
     matplotlib.use("Agg")
@@ -271,10 +272,27 @@ def _write_curve(rows: list[dict[str, float]], csv_path: Path, png_path: Path, m
     plt.close(fig)
 
 
+def _normalise_zip(path: Path) -> None:
+    """Rewrite a zip with fixed entry times and order, so the same policy gives the same bytes.
+
+    SB3 stamps every entry with the current time; nothing else in it varies between runs
+    on one machine.
+    """
+    with zipfile.ZipFile(path) as zin:
+        entries = sorted((i.filename, zin.read(i.filename)) for i in zin.infolist())
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as zout:
+        for name, data in entries:
+            info = zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            zout.writestr(info, data)
+
+
 def save_policy(model: PPO, config: PPOTrainConfig, vehicle: VehicleParams, folder: Path) -> None:
     """Write ``policy.zip`` and ``config.json`` (what :class:`PPOController` loads) to a folder."""
     folder = Path(folder)
     model.save(folder / POLICY_FILE)
+    _normalise_zip(folder / POLICY_FILE)
     meta = {
         "train": config.model_dump(mode="json"),
         "vehicle": dataclasses.asdict(vehicle),
@@ -344,7 +362,10 @@ def train_ppo(
         with atomic_dir(Path(out_dir)) as tmp:
             save_policy(model, config, vehicle, tmp)
             _write_curve(rows, tmp / CURVE_CSV, tmp / CURVE_PNG, mark)
-            summary = dataclasses.asdict(result) | {"out_dir": str(out_dir)}
+            # Wall-clock figures stay out of the artifact (same seed, same bytes); the
+            # training-time comparison is benchmarks/train_time_bench.py.
+            timing = ("out_dir", "wall_s", "env_steps_per_s", "wall_s_to_final")
+            summary = {k: v for k, v in dataclasses.asdict(result).items() if k not in timing}
             (tmp / SUMMARY_FILE).write_text(json.dumps(summary, indent=2), encoding="utf-8")
         return result
     finally:

@@ -122,6 +122,8 @@ def test_same_seed_same_weights(tmp_path: Path) -> None:
     assert not all(torch.equal(wa[k], wc[k]) for k in wa)
     assert a.final_mean_reward == b.final_mean_reward != c.final_mean_reward
     assert a.eval_policy == b.eval_policy
+    for name in ("policy.zip", "config.json", "learning_curve.csv", "summary.json"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
 
 
 def test_controller_round_trip(tmp_path: Path) -> None:

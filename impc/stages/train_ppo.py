@@ -1,0 +1,39 @@
+"""Stage ``train --variant ppo``: the RL baseline, trained on the simulator (not from logs).
+
+Reads section ``ppo`` (:class:`~impc.learn.ppo.PPOTrainConfig`: budget, environment with wind
+up to 10 m/s, seed) and ``paths.models_dir``; writes ``<models_dir>/ppo/`` atomically.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pydantic import BaseModel, ConfigDict
+
+from impc.learn.ppo import PPOTrainConfig, PPOTrainResult, train_ppo
+from impc.stages.config import load_section
+
+
+class PPOPaths(BaseModel):
+    """The keys of section ``paths`` this stage uses."""
+
+    model_config = ConfigDict(extra="ignore")
+
+    models_dir: Path
+
+
+def load_config(
+    params: Path, overrides: list[str] | None = None
+) -> tuple[PPOTrainConfig, PPOPaths]:
+    """Sections ``ppo`` (with overrides) and ``paths``."""
+    return load_section(PPOTrainConfig, params, "ppo", overrides), load_section(
+        PPOPaths, params, "paths"
+    )
+
+
+def run(cfg: PPOTrainConfig, paths: PPOPaths, progress: bool = True) -> PPOTrainResult:
+    """Train and write ``<models_dir>/ppo/``."""
+    return train_ppo(cfg, paths.models_dir / "ppo", progress=progress)
+
+
+__all__ = ["PPOPaths", "load_config", "run"]
