@@ -39,6 +39,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, fields
 
 import numpy as np
+import numpy.typing as npt
 import torch
 from scipy.signal import lfilter
 from torch import Tensor
@@ -48,7 +49,6 @@ from impc.sensors.allan import FLICKER_FLOOR_FACTOR, gm_sigma_for_floor
 
 _DEG = math.pi / 180.0
 _SQRT_HOUR_S = 60.0  # √(3600 s)
-_NOISE_BLOCK = 1024  # standard normals are drawn per flight in blocks of this many samples
 _UNIT_SALT = 0x494D55  # 'IMU': separates the unit stream from flight streams
 _N_CHANNELS = 12  # gyro white (3), accel white (3), gyro GM drive (3), accel GM drive (3)
 
@@ -238,8 +238,6 @@ class ImuModel:
         )  # (B, 6)
         gm_sigma = torch.tensor([sig_g] * 3 + [sig_a] * 3, dtype=f64)
         self._b_gm = gm_sigma * start[:, 6:]  # (B, 6)
-        self._block = torch.empty(len(self._gens), 0, _N_CHANNELS, dtype=f64)
-        self._cursor = 0
 
     @property
     def batch_size(self) -> int:
@@ -273,19 +271,16 @@ class ImuModel:
         return total[:, :3].clone(), total[:, 3:].clone()
 
     def _take(self, n: int) -> Tensor:
-        """Next ``n`` rows of standard normals per flight, (B, n, 12), float64."""
-        parts: list[Tensor] = []
-        while n > 0:
-            if self._cursor == self._block.shape[1]:
-                self._block = torch.from_numpy(
-                    np.stack([g.standard_normal((_NOISE_BLOCK, _N_CHANNELS)) for g in self._gens])
-                )
-                self._cursor = 0
-            k = min(n, self._block.shape[1] - self._cursor)
-            parts.append(self._block[:, self._cursor : self._cursor + k])
-            self._cursor += k
-            n -= k
-        return torch.cat(parts, 1)
+        """Next ``n`` rows of standard normals per flight, (B, n, 12), float64.
+
+        Each flight's generator is consumed sequentially (numpy's ziggurat draws do not
+        depend on how a stream is split into calls), so the samples do not depend on how
+        many are taken at once nor on the batch.
+        """
+        out = np.empty((len(self._gens), n, _N_CHANNELS))
+        for b, g in enumerate(self._gens):
+            out[b] = g.standard_normal((n, _N_CHANNELS))
+        return torch.from_numpy(out)
 
     def _check(self, omega_b: Tensor, specific_force_b: Tensor, ndim: int) -> None:
         """Raise unless both inputs are (B, 3) (ndim 2) or (B, n, 3) (ndim 3) and alike."""
@@ -341,21 +336,21 @@ class ImuModel:
         self._check(omega_b, specific_force_b, 3)
         if self.noise_free or omega_b.shape[1] == 0:
             return omega_b.to(self.dtype), specific_force_b.to(self.dtype)
-        z = self._take(omega_b.shape[1])
-        white = torch.cat((self._sig_wg * z[..., 0:3], self._sig_wa * z[..., 3:6]), -1)
-        biases: list[Tensor] = []
-        last: list[Tensor] = []
+        z = self._take(omega_b.shape[1]).numpy()  # numpy: ~5x faster than torch here
+        sig = np.array([self._sig_wg] * 3 + [self._sig_wa] * 3)
+        noise_np = self._turn_on.numpy()[:, None, :] + sig * z[..., 0:6]
+        b_gm = self._b_gm.numpy()
+        last: list[npt.NDArray[np.float64]] = []
         for (phi, q), sl in zip(self._gm, (slice(0, 3), slice(3, 6)), strict=True):
-            b0 = self._b_gm[:, sl]  # (B, 3)
-            drive = (q * z[..., 6 + sl.start : 6 + sl.stop]).numpy()
-            y = torch.from_numpy(
-                lfilter([1.0], [1.0, -phi], drive, axis=1, zi=(phi * b0).unsqueeze(1).numpy())[0]
-            )  # y[:, j] = bias after sample j
-            biases.append(torch.cat((b0.unsqueeze(1), y[:, :-1]), 1))
+            b0 = b_gm[:, sl]  # (B, 3)
+            drive = q * z[..., 6 + sl.start : 6 + sl.stop]
+            y = lfilter([1.0], [1.0, -phi], drive, axis=1, zi=(phi * b0)[:, None, :])[0]
+            # y[:, j] = bias after sample j; sample j carries the bias before it.
+            noise_np[:, 0, sl] += b0
+            noise_np[:, 1:, sl] += y[:, :-1]
             last.append(y[:, -1])
-        self._b_gm = torch.cat(last, -1)
-        noise = self._turn_on.unsqueeze(1) + torch.cat(biases, -1) + white
-        noise = noise.to(device=omega_b.device, dtype=self.dtype)
+        self._b_gm = torch.from_numpy(np.concatenate(last, -1))
+        noise = torch.from_numpy(noise_np).to(device=omega_b.device, dtype=self.dtype)
         return (
             omega_b.to(self.dtype) + noise[..., :3],
             specific_force_b.to(self.dtype) + noise[..., 3:],

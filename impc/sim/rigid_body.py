@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
-from numba import njit
+from numba import njit, prange
 
 F64 = npt.NDArray[np.float64]
 STATE_SIZE = 13
@@ -105,7 +105,7 @@ def _rk4(
         s[i] = s[i] / n
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def step_span(
     state: F64, u: F64, step0: int, n_steps: int, dt: float, mass: float, J: F64, Jinv: F64,
     g: float, drag_gain: float, cop: F64, wind_w: F64, wind_on: F64, u_noise: F64,
@@ -132,7 +132,7 @@ def step_span(
         rec_dist: (B, n_rec, 6) wind force (W) and torque (B) at each recorded instant.
     """
     B = state.shape[0]
-    for b in range(B):
+    for b in prange(B):
         ua = np.empty(4)
         wind = np.empty(3)
         dist = np.empty(6)

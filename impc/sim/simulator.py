@@ -207,7 +207,7 @@ class Simulator:
             # drawn at once: the same draws, in the same order, whatever the batch size.
             zero = torch.zeros(B, self._imu_chunk, 3, dtype=torch.float64)
             g_err, a_err = self.imu.measure_sequence(zero, zero)
-            self._imu_noise = torch.cat((g_err, a_err), -1).numpy()
+            self._imu_noise = np.concatenate((g_err.numpy(), a_err.numpy()), -1)
         u = self._mixer.saturate(torch.from_numpy(np.ascontiguousarray(wrench_cmd))).numpy()
         u[~self.alive] = (self.vehicle.hover_thrust_n, 0.0, 0.0, 0.0)
         self.est_log[:, k] = self._x_est
