@@ -1,0 +1,97 @@
+"""The whole pipeline under DVC on the smoke parameters: runs, skips, reruns only what changed.
+
+A scratch copy of the repository (code, pipeline/, dvc.yaml) gets `dvc init --no-scm` and
+`pipeline/params-smoke.yaml` as its params file; `../shared` is linked beside it when it is
+present so that the ingest stage finds the real logs.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+import yaml
+
+ROOT = Path(__file__).resolve().parents[2]
+SHARED = ROOT.parent / "shared" / "data" / "real"
+
+
+def _dvc(repo: Path, *args: str) -> str:
+    env = {**os.environ, "DVC_NO_ANALYTICS": "1", "PYTHONPATH": str(repo), "MPLBACKEND": "Agg"}
+    res = subprocess.run(["dvc", *args], cwd=repo, env=env, capture_output=True, text=True,
+                         timeout=1500)  # fmt: skip
+    assert res.returncode == 0, res.stdout + res.stderr
+    return res.stdout + res.stderr
+
+
+def scratch_repo(tmp: Path) -> Path:
+    repo = tmp / "repo"
+    repo.mkdir()
+    shutil.copytree(ROOT / "impc", repo / "impc", ignore=shutil.ignore_patterns("__pycache__"))
+    shutil.copytree(ROOT / "pipeline", repo / "pipeline")
+    shutil.copy(ROOT / "dvc.yaml", repo / "dvc.yaml")
+    shutil.copy(ROOT / "pipeline" / "params-smoke.yaml", repo / "pipeline" / "params.yaml")
+    if SHARED.is_dir():
+        (tmp / "shared").symlink_to(SHARED.parent.parent, target_is_directory=True)
+    _dvc(repo, "init", "--no-scm", "-q")
+    return repo
+
+
+def _targets() -> list[str]:
+    return [] if SHARED.is_dir() else ["eval"]  # without the real logs: all but ingest
+
+
+@pytest.fixture(scope="module")
+def smoke(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    repo = scratch_repo(tmp_path_factory.mktemp("dvc"))
+    _dvc(repo, "repro", *_targets())
+    return repo
+
+
+def test_smoke_pipeline_produces_the_report(smoke: Path) -> None:
+    reports = smoke / "datasets" / "reports"
+    for name in ("report.md", "metrics.json", "table1_initial.md", "table2_wind.csv",
+                 "breaking_speeds.md", "fig3_pitch_wind.png"):  # fmt: skip
+        assert (reports / name).is_file(), name
+    metrics = json.loads((reports / "metrics.json").read_text())
+    assert set(metrics) >= {"imu_mpc", "imu_plus_mpc", "imu_mpc_plus", "impc", "ppo"}
+    assert metrics["imu_mpc"]["initial_20"]["flights"] == 2
+    for variant in ("imu_plus", "mpc_plus", "impc", "ppo"):
+        assert (smoke / "datasets" / "models" / variant).is_dir()
+
+
+def test_nothing_changed_skips_every_stage(smoke: Path) -> None:
+    out = _dvc(smoke, "repro", *_targets())
+    assert "Running stage" not in out
+    assert "didn't change, skipping" in out
+
+
+def test_one_param_reruns_only_its_dependents(smoke: Path) -> None:
+    params = smoke / "pipeline" / "params.yaml"
+    data = yaml.safe_load(params.read_text())
+    data["eval"]["seeds_per_cell"] = 1
+    params.write_text(yaml.safe_dump(data, sort_keys=False))
+    status = _dvc(smoke, "status")
+    assert "eval:" in status
+    for stage in ("generate:", "train@mpc_plus:", "train_ppo:"):
+        assert stage not in status
+    out = _dvc(smoke, "repro", *_targets())
+    assert "Running stage 'eval'" in out
+    assert "Running stage 'generate'" not in out
+    assert "Running stage 'train@impc'" not in out
+
+
+@pytest.mark.slow
+def test_two_clean_runs_give_identical_output_hashes(tmp_path: Path) -> None:
+    locks = []
+    for name in ("a", "b"):
+        (tmp_path / name).mkdir()
+        repo = scratch_repo(tmp_path / name)
+        _dvc(repo, "repro", *_targets())
+        lock = yaml.safe_load((repo / "dvc.lock").read_text())
+        locks.append({s: [o["md5"] for o in v.get("outs", [])] for s, v in lock["stages"].items()})
+    assert locks[0] == locks[1]
