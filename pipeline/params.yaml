@@ -47,6 +47,9 @@ train:
     lr_params: 0.05
     lr_network: 0.001
     supervised_weight: 1.0
+    impc_coupling: decoupled      # impc: θ on classic samples, network on supervision (+ consistency)
+    consistency_weight: 0.0       # impc: dynamics-consistency on the network (0.1: 0.831 vs 0.828 held-out)
+    consistency_start: 0.5
     initial_mass_factor: 1.5      # start 50 % off the truth
     initial_inertia_factor: 1.5
     learn_off_diagonal: true
@@ -59,6 +62,7 @@ train:
       position_weight: 0.0
       robust: cauchy
       huber_delta: 2.0
+      supervised_robust: squared  # ρ of the AirIMU supervision (Cauchy there: held-out RMSE +26 %)
     denoiser:
       window: 10
       encoder_width: 64

@@ -47,6 +47,11 @@ class LossConfig(BaseModel):
     position_weight: float = Field(0.0, ge=0, description="1/scale of position error, 1/m")
     robust: Robust = Field("huber", description="ρ: l2 (paper's norm), squared, huber or cauchy")
     huber_delta: float = Field(2.0, gt=0, description="Huber/Cauchy scale δ on w‖e‖")
+    supervised_robust: Robust = Field(
+        "squared",
+        description="ρ of the AirIMU supervision (ground truth has no unmodelled outliers; "
+        "a redescending ρ there ignores the high-rate steps the network should correct)",
+    )
 
 
 def residuals(x_meas: Tensor, x_pred: Tensor) -> dict[str, Tensor]:
@@ -161,7 +166,10 @@ def supervised_loss(
     """AirIMU-style supervision (S,): attitude and velocity increments of each period vs truth.
 
     ``e_R = Log((R_kᵀR_{k+1})ᵀ ΔR)``, ``e_v = R_k Δv + g_W Δt − (v_{k+1} − v_k)`` with the
-    true ``R_k``, ``v``; ``ρ`` and weights of ``cfg`` (attitude, velocity).
+    true ``R_k``, ``v``; weights of ``cfg`` (attitude, velocity), ``ρ`` =
+    ``cfg.supervised_robust`` (measured on 12 MPC-flown flights, held-out attitude RMSE vs
+    classic: squared 0.83, Huber 0.85, Cauchy 1.26: Cauchy fits the per-flight bias of the
+    quiet steps and ignores the high-rate ones whose discretisation error generalises).
     """
     if data.truth is None or data.truth_next is None:
         raise ValueError("supervised_loss needs ground truth")
@@ -174,8 +182,9 @@ def supervised_loss(
     g_w = torch.tensor((0.0, 0.0, -gravity_m_s2), dtype=imu.dtype)
     dv = (data.truth_R @ pre.delta_v.unsqueeze(-1)).squeeze(-1) + g_w * pre.delta_t[:, None]
     e_v = dv - (data.truth_next[:, VEL] - data.truth[:, VEL])
-    return robust(cfg.attitude_weight * _norm(e_R), cfg.robust, cfg.huber_delta) + robust(
-        cfg.velocity_weight * _norm(e_v), cfg.robust, cfg.huber_delta
+    rho, delta = cfg.supervised_robust, cfg.huber_delta
+    return robust(cfg.attitude_weight * _norm(e_R), rho, delta) + robust(
+        cfg.velocity_weight * _norm(e_v), rho, delta
     )
 
 

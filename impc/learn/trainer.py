@@ -5,11 +5,22 @@ r"""Offline training of the variants (DESIGN §5) from logged steps.
   ``bilevel`` (:mod:`impc.learn.objectives`).
 * ``imu_plus``: the denoiser alone, supervised on ground-truth attitude and velocity
   increments (AirIMU); the parameters stay at the initial guess.
-* ``impc``: denoiser and parameters jointly: ``U`` of the objective through the denoised
-  ``x^I_{k+1}`` plus ``supervised_weight`` × the supervision where ground truth exists. The
-  one-step ``U`` alone is blind to a constant gyro correction (``x^I_k`` carries the same
+* ``impc``: denoiser and parameters in one run, on decoupled paths (``impc_coupling``):
+
+  - ``decoupled`` (default): the parameters see ``U`` of the objective on the *classic*
+    samples (exactly ``mpc_plus``'s residual), so the network cannot absorb model error into
+    the parameters' path; the network sees ``supervised_weight`` × the AirIMU supervision
+    plus, from ``consistency_start`` × ``iterations`` on (the parameters have converged by
+    then), ``consistency_weight`` × the dynamics-consistency residual: its denoised
+    ``x^I_{k+1}`` against the replay prediction ``F_θ(x^I_k, u_k)`` with ``θ`` detached.
+  - ``joint``: the paper's single objective, ``U`` through the denoised ``x^I_{k+1}`` for
+    both plus the supervision (measured: the network bends its attitude increments towards
+    the 50 %-off model early on; inertia and the held-out attitude error end worse).
+
+  The one-step ``U`` is blind to a constant gyro correction (``x^I_k`` carries the same
   bias, detached, so it cancels in ``x^I_{k+1} − x_{k+1}``); the supervision is what lets
-  the network learn the IMU unit's fixed turn-on bias.
+  the network learn the IMU unit's fixed turn-on bias. The per-flight part of the turn-on
+  bias is unobservable from one flight's IMU and control alone (it cancels the same way).
 
 Adam on every parameter, cosine learning-rate decay; each iteration uses all steps or a
 seeded random subset (``steps_per_batch``). Deterministic given ``seed``.
@@ -48,6 +59,7 @@ from impc.learn.objectives import (
 
 Variant = Literal["imu_plus", "mpc_plus", "impc"]
 Objective = Literal["replay", "bilevel"]
+Coupling = Literal["decoupled", "joint"]
 
 
 class TrainerConfig(BaseModel):
@@ -63,6 +75,17 @@ class TrainerConfig(BaseModel):
     lr_params: float = Field(0.05, gt=0, description="Adam step on log-mass / log-Cholesky")
     lr_network: float = Field(3e-3, gt=0, description="Adam step on the denoiser")
     supervised_weight: float = Field(1.0, ge=0, description="impc: weight of the supervision")
+    impc_coupling: Coupling = Field(
+        "decoupled",
+        description="impc: decoupled (θ on classic samples; network on supervision + "
+        "consistency with θ detached) | joint (one objective through the denoised samples)",
+    )
+    consistency_weight: float = Field(
+        0.0, ge=0, description="impc decoupled: weight of the dynamics-consistency residual"
+    )
+    consistency_start: float = Field(
+        0.5, ge=0, le=1, description="impc decoupled: fraction of iterations before it starts"
+    )
     initial_mass_factor: float = Field(1.5, gt=0, description="initial mass = nominal × factor")
     initial_inertia_factor: float = Field(1.5, gt=0, description="initial J = nominal × factor")
     learn_off_diagonal: bool = Field(True, description="learn the inertia's products too")
@@ -153,10 +176,26 @@ def attitude_rmse_rad(data: StepData, imu: Tensor) -> float:
     return float(e.norm(dim=-1).pow(2).mean().sqrt())
 
 
+def _prediction(
+    cfg: TrainerConfig, x_k: Tensor, batch: StepData, params: RigidBodyParams, mpc: MPC | None
+) -> Tensor:
+    if cfg.objective == "bilevel":
+        assert mpc is not None
+        return bilevel_prediction(x_k, params, mpc)
+    return replay_prediction(x_k, batch.control, params, batch.dt_ctrl_s)
+
+
 def batch_loss(
-    cfg: TrainerConfig, state: TrainState, data: StepData, mpc: MPC | None
+    cfg: TrainerConfig,
+    state: TrainState,
+    data: StepData,
+    mpc: MPC | None,
+    iteration: int | None = None,
 ) -> tuple[Tensor, StepData]:
-    """The loss of one iteration on a (sub)batch of steps, and the batch."""
+    """The loss of one iteration on a (sub)batch of steps, and the batch.
+
+    ``iteration`` (default: ``state.iteration``) switches the ``impc`` consistency term on.
+    """
     S = data.n_steps
     if 0 < cfg.steps_per_batch < S:
         idx = torch.randperm(S, generator=state.generator)[: cfg.steps_per_batch].sort().values
@@ -164,7 +203,6 @@ def batch_loss(
     else:
         batch = data
     imu = corrected_imu(state, data)
-    x_k = batch.estimate if state.denoiser is None else imu_states(batch, imu)
     sup = None
     if cfg.uses_denoiser and batch.truth is not None:
         sup = supervised_loss(batch, imu, cfg.loss).mean()
@@ -172,13 +210,22 @@ def batch_loss(
         if sup is None:
             raise ImpcError("imu_plus is supervised on ground truth; the logs have none")
         return sup, batch
-    x_meas = imu_next(batch, x_k, imu)
-    if cfg.objective == "bilevel":
-        assert mpc is not None
-        x_pred = bilevel_prediction(x_k, state.params, mpc)
+    if cfg.variant == "impc" and cfg.impc_coupling == "decoupled":
+        # parameters: mpc_plus's residual on the classic samples (no network in this path)
+        x_c = batch.estimate
+        x_pred_c = _prediction(cfg, x_c, batch, state.params, mpc)
+        loss = step_loss(imu_next(batch, x_c, data.imu), x_pred_c, cfg.loss).mean()
+        it = state.iteration if iteration is None else iteration
+        if cfg.consistency_weight > 0 and it >= cfg.consistency_start * cfg.iterations:
+            x_k = imu_states(batch, imu)
+            with torch.no_grad():
+                x_pred = replay_prediction(x_k, batch.control, state.params, batch.dt_ctrl_s)
+            cons = step_loss(imu_next(batch, x_k, imu), x_pred, cfg.loss).mean()
+            loss = loss + cfg.consistency_weight * cons
     else:
-        x_pred = replay_prediction(x_k, batch.control, state.params, batch.dt_ctrl_s)
-    loss = step_loss(x_meas, x_pred, cfg.loss).mean()
+        x_k = batch.estimate if state.denoiser is None else imu_states(batch, imu)
+        x_pred = _prediction(cfg, x_k, batch, state.params, mpc)
+        loss = step_loss(imu_next(batch, x_k, imu), x_pred, cfg.loss).mean()
     if sup is not None and cfg.supervised_weight > 0:
         loss = loss + cfg.supervised_weight * sup
     return loss, batch
@@ -280,6 +327,7 @@ def train(
 
 
 __all__ = [
+    "Coupling",
     "Objective",
     "TrainState",
     "TrainerConfig",

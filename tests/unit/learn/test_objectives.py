@@ -6,11 +6,13 @@ from pathlib import Path
 
 import pytest
 import torch
+from torch import Tensor
 
 from impc.control.pd import PDAttitudeController
 from impc.dynamics.params import RigidBodyParams
 from impc.dynamics.vehicle import VehicleParams
 from impc.learn.dataset import StepData, build_steps
+from impc.learn.denoiser import DenoiserConfig
 from impc.learn.objectives import (
     LossConfig,
     imu_next,
@@ -21,6 +23,7 @@ from impc.learn.objectives import (
     step_loss,
     supervised_loss,
 )
+from impc.learn.trainer import TrainerConfig, batch_loss, make_state
 from impc.sim.config import FlightSpec, SimConfig
 from impc.sim.recording import flight_log
 from impc.sim.scenario import load_scenarios
@@ -77,7 +80,7 @@ def test_replay_gradient_points_to_truth(clean: StepData) -> None:
     x_meas = imu_next(clean, clean.estimate, clean.imu)
     p = RigidBodyParams.from_vehicle(VehicleParams().scaled(1.2, 1.2))
     step_loss(x_meas, replay_prediction(clean.estimate, clean.control, p, 0.02),
-              LossConfig()).mean().backward()  # fmt: skip
+              LossConfig()).mean().backward()  # type: ignore[no-untyped-call]  # fmt: skip
     assert p.log_mass.grad is not None
     assert float(p.log_mass.grad) > 0
     assert p.log_chol_diag.grad is not None
@@ -92,6 +95,54 @@ def test_supervised_loss_zero_for_truth_increments(clean: StepData) -> None:
     worse = float(supervised_loss(clean, biased, LossConfig(robust="squared")).mean())
     assert worse > 5 * float(loss.mean())
     assert worse == pytest.approx(100.0 + float(loss.mean()), rel=0.2)
+    # the supervision's ρ is its own (squared by default), not the replay's Cauchy
+    cauchy = LossConfig(robust="cauchy")
+    assert cauchy.supervised_robust == "squared"
+    assert float(supervised_loss(clean, biased, cauchy).mean()) == pytest.approx(worse)
+    cs = float(supervised_loss(clean, biased, LossConfig(supervised_robust="cauchy")).mean())
+    assert cs < 0.2 * worse  # 2·log(1 + 25) ≈ 6.5 per step instead of 100
+
+
+def _grads(cfg: TrainerConfig, data: StepData, it: int) -> tuple[Tensor, Tensor, float]:
+    state = make_state(cfg)
+    assert state.denoiser is not None
+    with torch.no_grad():  # a non-trivial network: its corrections reach the samples
+        last = state.denoiser.decoder[-1]
+        assert isinstance(last, torch.nn.Linear)
+        last.bias.fill_(0.3)
+    loss, _ = batch_loss(cfg, state, data, None, iteration=it)
+    loss.backward()  # type: ignore[no-untyped-call]
+    g = state.params.log_chol_diag.grad
+    assert g is not None
+    gn = torch.cat([torch.zeros(1, dtype=torch.float64)] + [
+        p.grad.flatten() for p in state.denoiser.parameters() if p.grad is not None])  # fmt: skip
+    return g.clone(), gn, float(loss)
+
+
+def test_impc_decoupled_keeps_network_out_of_parameter_path(clean: StepData) -> None:
+    small = DenoiserConfig(window=2, encoder_width=4, decoder_width=4)
+    base = {"variant": "impc", "supervised_weight": 0.0, "iterations": 10, "denoiser": small}
+    dec = TrainerConfig.model_validate(base | {"consistency_weight": 1.0})
+    g_dec, gn_before, _ = _grads(dec, clean, it=0)  # before consistency_start: no network term
+    g_mpc = _grads_mpc(clean)
+    assert torch.allclose(g_dec, g_mpc, rtol=1e-12, atol=0)  # θ: exactly mpc_plus's residual
+    assert float(gn_before.abs().max()) == 0.0
+    g_dec5, gn_after, _ = _grads(dec, clean, it=5)  # consistency on: network gets gradient
+    assert torch.allclose(g_dec5, g_mpc, rtol=1e-12, atol=0)  # θ detached there
+    assert float(gn_after.abs().max()) > 0.0
+    joint = TrainerConfig.model_validate(base | {"impc_coupling": "joint"})
+    g_joint, gn_joint, _ = _grads(joint, clean, it=0)
+    assert not torch.allclose(g_joint, g_mpc, rtol=1e-6)  # the network's samples reach θ
+    assert float(gn_joint.abs().max()) > 0.0
+
+
+def _grads_mpc(data: StepData) -> Tensor:
+    state = make_state(TrainerConfig(variant="mpc_plus"))
+    loss, _ = batch_loss(TrainerConfig(variant="mpc_plus"), state, data, None)
+    loss.backward()  # type: ignore[no-untyped-call]
+    g = state.params.log_chol_diag.grad
+    assert g is not None
+    return g.clone()
 
 
 def test_robust_functions() -> None:

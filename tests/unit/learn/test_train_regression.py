@@ -11,7 +11,7 @@ import torch
 from impc.control.pd import PDAttitudeController
 from impc.dynamics.vehicle import VehicleParams
 from impc.learn.dataset import StepData, build_steps
-from impc.learn.trainer import TrainerConfig, train
+from impc.learn.trainer import TrainerConfig, attitude_rmse_rad, corrected_imu, train
 from impc.sim.config import FlightSpec, SimConfig
 from impc.sim.recording import flight_log
 from impc.sim.scenario import load_scenarios
@@ -51,3 +51,24 @@ def test_replay_recovers_parameters(tilt_flights: StepData, factor: float) -> No
     for a in "xyz":
         assert abs(last[f"J{a}{a}_err"]) < 0.05, last
     assert elapsed < 60.0
+
+
+@pytest.mark.slow
+def test_impc_decoupled_meets_bars(tilt_flights: StepData) -> None:
+    """impc: θ within the issue's bars (1 % mass, 2 % inertia) and the denoised attitude
+    beats the classic integrator on held-out flights (other seeds, same IMU unit)."""
+    torch.set_num_threads(1)
+    truth = VehicleParams()
+    scs = load_scenarios(SCENARIOS, ["tilt_15", "impulse_10"])
+    specs = [FlightSpec(sc.model_copy(update={"duration_s": 1.5}), 200 + i) for i, sc in
+             enumerate(scs)]  # fmt: skip
+    res = fly(specs, PDAttitudeController(truth), truth, SimConfig())
+    held = build_steps([flight_log(res, i, {}) for i in range(2)], ["h0", "h1"])
+    cfg = TrainerConfig(variant="impc", iterations=150)
+    state = train(tilt_flights, cfg)
+    last = state.curves[-1]
+    assert abs(last["mass_err"]) < 0.01
+    for a in "xyz":
+        assert abs(last[f"J{a}{a}_err"]) < 0.02, last
+    ratio = attitude_rmse_rad(held, corrected_imu(state, held)) / attitude_rmse_rad(held, held.imu)
+    assert ratio < 1.0
