@@ -66,6 +66,21 @@ stages:
       outs:
         - ${paths.models_dir}/${item}
 
+  train_real:
+    cmd: impc-pipeline train --variant effectiveness --params pipeline/params.yaml
+    deps:
+      - ${paths.real_dir}
+      - impc/learn/effectiveness.py
+      - impc/io
+      - impc/stages/train_real.py
+    params:
+      - pipeline/params.yaml:
+          - train_real
+          - paths.real_dir
+          - paths.models_dir
+    outs:
+      - ${paths.models_dir}/effectiveness
+
   train_ppo:
     cmd: impc-pipeline train --variant ppo --params pipeline/params.yaml
     deps:

@@ -169,7 +169,9 @@ def evaluate(
 @app.command()
 @user_errors
 def train(
-    variant: Annotated[str, typer.Option(help="imu_plus, mpc_plus, impc or ppo")] = "mpc_plus",
+    variant: Annotated[
+        str, typer.Option(help="imu_plus, mpc_plus, impc, ppo or effectiveness (real logs)")
+    ] = "mpc_plus",
     objective: Annotated[
         str | None, typer.Option(help="bilevel or replay (default: train.trainer.objective)")
     ] = None,
@@ -180,6 +182,14 @@ def train(
     from impc.errors import ConfigError
     from impc.stages import train as stage
 
+    if variant == "effectiveness":
+        from impc.stages import train_real
+
+        rcfg, rpaths = train_real.load_config(params, set_ or [])
+        for name, rep in train_real.run(rcfg, rpaths).items():
+            ini, fit = rep["heldout_initial"], rep["heldout_fitted"]
+            typer.echo(f"{name}: held-out one-step errors, initial guess -> fitted: {ini} -> {fit}")
+        return
     if variant == "ppo":
         from impc.stages import train_ppo
 

@@ -71,6 +71,13 @@ train:
       accel_scale_m_s2: 0.1
       covariance_head: false
 
+train_real:               # `impc-pipeline train --variant effectiveness`: real PX4 logs (replay)
+  sources: [px4_real_flight_stabilized]
+  effectiveness:
+    holdout_fraction: 0.2   # the last 20 % of the flight is held out
+    delay_steps: 0
+    thrust_offset: false
+
 ppo:                      # `impc-pipeline train --variant ppo`: RL baseline on the simulator
   total_timesteps: 600000
   n_envs: 16
