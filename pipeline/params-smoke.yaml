@@ -28,15 +28,21 @@ train:
     lr_params: 0.05
     lr_network: 0.001
     supervised_weight: 1.0
+    impc_coupling: decoupled
+    consistency_weight: 0.0
+    consistency_start: 0.5
     initial_mass_factor: 1.5
     initial_inertia_factor: 1.5
     learn_off_diagonal: true
     checkpoint_every: 10
     mpc_horizon: 20
     loss: {attitude_weight: 1.0e4, rate_weight: 1.0e3, velocity_weight: 1.0e3, position_weight: 0.0,
-      robust: cauchy, huber_delta: 2.0}
+      robust: cauchy, huber_delta: 2.0, supervised_robust: squared}
     denoiser: {window: 10, encoder_width: 64, decoder_width: 64, gyro_scale_rad_s: 0.01,
       accel_scale_m_s2: 0.1, covariance_head: false}
+train_real:
+  sources: [px4_real_flight_stabilized]
+  effectiveness: {holdout_fraction: 0.2, delay_steps: 0, thrust_offset: false}
 ppo:
   total_timesteps: 4800
   n_envs: 16
