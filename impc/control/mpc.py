@@ -24,6 +24,8 @@ import torch
 from torch import Tensor, nn
 
 from impc.control.cost import MU_DIM, CostWeights
+from impc.control.fast_ilqr import FastImplicitMPC, compact_problem
+from impc.control.fast_ilqr import solve as fast_solve
 from impc.control.gradients import GradMode, ImplicitMPC
 from impc.control.ilqr import ILQRConfig, SolveResult, gn_step, solve
 from impc.control.problem import OCPData, OCPStatic, build_problem, rollout, to_wrench
@@ -32,6 +34,7 @@ from impc.dynamics.vehicle import VehicleParams
 from impc.errors import ImpcError
 
 LimitMode = Literal["rotor", "wrench", "none"]
+Backend = Literal["auto", "torch", "numba"]
 
 
 @dataclass(frozen=True)
@@ -51,6 +54,9 @@ class MPCConfig:
         exact_hessian: ``GradMode.IMPLICIT`` keeps the dynamics curvature in the adjoint.
         warm_start: start from the previous call's solution shifted by one step.
         solver: iLQR settings.
+        backend: solve phase: ``"numba"`` (:mod:`impc.control.fast_ilqr`, float64 CPU, no
+            gradient or ``GradMode.IMPLICIT``), ``"torch"`` (:mod:`impc.control.ilqr`, any
+            dtype/device, every grad mode) or ``"auto"`` (numba where it applies, else torch).
     """
 
     horizon: int = 20
@@ -64,6 +70,7 @@ class MPCConfig:
     exact_hessian: bool = True
     warm_start: bool = True
     solver: ILQRConfig = field(default_factory=ILQRConfig)
+    backend: Backend = "auto"
 
     def __post_init__(self) -> None:
         if self.horizon < 1:
@@ -72,6 +79,8 @@ class MPCConfig:
             raise ValueError(f"dt_s must be positive, got {self.dt_s}")
         if self.limits not in ("rotor", "wrench", "none"):
             raise ValueError(f"limits must be 'rotor', 'wrench' or 'none', got {self.limits!r}")
+        if self.backend not in ("auto", "torch", "numba"):
+            raise ValueError(f"backend must be 'auto', 'torch' or 'numba', got {self.backend!r}")
         if self.k_steps < 1:
             raise ValueError(f"k_steps must be >= 1, got {self.k_steps}")
         if (self.wrench_min is None) != (self.wrench_max is None):
@@ -301,19 +310,38 @@ class MPC(nn.Module):
         out: Tensor = v_ref.transpose(0, 1).contiguous()
         return out
 
+    def _use_numba(self, v_init: Tensor, needs_grad: bool) -> bool:
+        backend = self.config.backend
+        if backend == "torch":
+            return False
+        applies = v_init.dtype == torch.float64 and v_init.device.type == "cpu"
+        applies = applies and (not needs_grad or self.config.grad_mode is GradMode.IMPLICIT)
+        if backend == "numba" and not applies:
+            raise ValueError(
+                "MPCConfig.backend='numba' needs float64 CPU tensors and, with gradients, "
+                f"grad_mode=IMPLICIT (got {v_init.dtype}, {v_init.device.type}, "
+                f"{self.config.grad_mode.name}); use backend='auto' or 'torch'"
+            )
+        return applies
+
     def _solve(
         self, data: OCPData, static: OCPStatic, v_init: Tensor
     ) -> tuple[Tensor, Tensor, SolveResult]:
         cfg = self.config
         mode = cfg.grad_mode
         needs_grad = torch.is_grad_enabled() and any(t.requires_grad for t in data)
+        fast = self._use_numba(v_init, needs_grad)
         if not needs_grad:
             with torch.no_grad():
-                res = solve(build_problem(data, static), v_init, cfg.solver)
+                if fast:
+                    res = fast_solve(compact_problem(data, static), v_init, cfg.solver)
+                else:
+                    res = solve(build_problem(data, static), v_init, cfg.solver)
             return res.x, res.v, res
         if mode is GradMode.IMPLICIT:
             info: dict[str, Any] = {}
-            x, v = ImplicitMPC.apply(  # type: ignore[no-untyped-call]
+            fn = FastImplicitMPC if fast else ImplicitMPC
+            x, v = fn.apply(  # type: ignore[no-untyped-call]
                 static, cfg.solver, cfg.exact_hessian, info, v_init, *data
             )
             return x, v, info["result"]
@@ -336,4 +364,4 @@ class MPC(nn.Module):
         return x, v, res
 
 
-__all__ = ["MPC", "LimitMode", "MPCConfig", "MPCSolution", "hover_reference"]
+__all__ = ["MPC", "Backend", "LimitMode", "MPCConfig", "MPCSolution", "hover_reference"]

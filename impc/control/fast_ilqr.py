@@ -1,0 +1,327 @@
+r"""Box-constrained iLQR of :func:`impc.control.ilqr.solve` as one numba kernel (float64, CPU).
+
+The same algorithm step for step: RK4 model and analytic Jacobians
+(:mod:`impc.control.fast_model`), the control-limited Riccati pass with the projected-Newton
+box QP of :mod:`impc.control.box_qp` (same warm start, tolerances, step lengths and clamped-set
+rule), feedback on the free set, Levenberg–Marquardt λ schedule, line search α = 1 then the
+fallback list with the same Armijo test, the per-problem convergence test and iteration cap.
+The torch solver spends its time in per-op overhead at small batch; here the kernel loops
+over the problems of the batch, each solved independently with scratch allocated once, so a
+problem solved in a batch equals it solved alone, bit for bit.
+
+Differences from the torch solver, all outside converged operation: ``side`` of a problem
+is the clamped set of its own last backward pass (the torch batch keeps re-running the
+backward pass of converged problems, with λ growing, until the whole batch stops); a stage
+whose Q_vv + λI is not positive definite aborts the backward pass (``ok`` False, step
+rejected, no QP warm start next time) where torch continues with an invalid factor.
+``iterations`` is the largest over the batch, as in torch.
+
+Only the solve phase lives here; gradients stay in torch (:class:`FastImplicitMPC` runs the
+implicit adjoint of :mod:`impc.control.gradients` on this solve's result).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import torch
+from numba import njit
+from torch import Tensor
+
+from impc.control.box_qp import _STEPS as QP_STEPS
+from impc.control.fast_model import step, step_jacobians
+from impc.control.fast_riccati import SCRATCH_SIZE, backward, nanmax
+from impc.control.gradients import ImplicitMPC
+from impc.control.ilqr import _ALPHAS_FALLBACK, ILQRConfig, SolveResult
+from impc.control.problem import OCPData, OCPStatic, Problem, build_problem
+
+F64 = npt.NDArray[np.float64]
+I8 = npt.NDArray[np.int8]
+NX, NU, NV = 12, 4, 16
+Body = tuple[float, F64, F64, float, float]  # (1/m, J, J⁻¹, g, dt)
+
+
+@njit(cache=True, error_model="numpy")
+def _cost(
+    C: F64, c: F64, nu_ref: F64, C_N: F64, c_N: F64, x_ref_N: F64, x: F64, v: F64, d: F64
+) -> float:
+    """Objective of :func:`problem.total_cost` for x (N+1, 12), v (N, 4); d (16,) scratch.
+
+    ``C`` is (N, 16, 16) or (1, 16, 16) (one matrix for every stage).
+    """
+    N = nu_ref.shape[0]
+    ts = 1 if C.shape[0] > 1 else 0
+    total = 0.0
+    for t in range(N):
+        for i in range(NX):
+            d[i] = x[t, i] - nu_ref[t, i]
+        for i in range(NU):
+            d[NX + i] = v[t, i] - nu_ref[t, NX + i]
+        s = 0.0
+        for i in range(NV):
+            cd = 0.0
+            for j in range(NV):
+                cd += C[t * ts, i, j] * d[j]
+            s += d[i] * (0.5 * cd + c[t, i])
+        total += s
+    for i in range(NX):
+        d[i] = x[N, i] - x_ref_N[i]
+    s = 0.0
+    for i in range(NX):
+        cd = 0.0
+        for j in range(NX):
+            cd += C_N[i, j] * d[j]
+        s += d[i] * (0.5 * cd + c_N[i])
+    return total + s
+
+
+@njit(cache=True, error_model="numpy")
+def _wrench(mix: F64, vt: F64, u: F64) -> None:
+    for i in range(NU):
+        u[i] = mix[i, 0] * vt[0] + mix[i, 1] * vt[1] + mix[i, 2] * vt[2] + mix[i, 3] * vt[3]
+
+
+@njit(cache=True, error_model="numpy")
+def _rollout(
+    x_init: F64, x_bar: F64, v_bar: F64, K: F64, k: F64, alpha: float, closed: bool,
+    box: tuple[F64, F64, F64], body: Body, x: F64, v: F64, u: F64, work: F64,
+) -> None:  # fmt: skip
+    """Feedback rollout of :func:`riccati.forward_pass` (``closed``) or open loop on v_bar.
+
+    Writes x (N+1, 12) and v (N, 4), ``v_k = clamp(v̄_k + α k_k + K_k (x_k − x̄_k))``;
+    ``box`` = (M, lower, upper).
+    """
+    mix, lower, upper = box
+    inv_mass, J, Jinv, g, h = body
+    N = v_bar.shape[0]
+    for i in range(NX):
+        x[0, i] = x_init[i]
+    for t in range(N):
+        vt = v[t]
+        for i in range(NU):
+            if closed:
+                s = 0.0
+                for j in range(NX):
+                    s += K[t, i, j] * (x[t, j] - x_bar[t, j])
+                vt[i] = min(max(v_bar[t, i] + alpha * k[t, i] + s, lower[i]), upper[i])
+            else:
+                vt[i] = v_bar[t, i]
+        _wrench(mix, vt, u)
+        step(x[t], u, inv_mass, J, Jinv, g, h, x[t + 1], work)
+
+
+@njit(cache=True, error_model="numpy")
+def _linearise(x: F64, v: F64, mix: F64, body: Body, Fxv: F64, Fxu: F64, u: F64, work: F64) -> None:
+    """``Fxv[t] = [F_x | F_u M]`` (12, 16) along the trajectory (:func:`ilqr.linearise`)."""
+    inv_mass, J, Jinv, g, h = body
+    for t in range(v.shape[0]):
+        _wrench(mix, v[t], u)
+        step_jacobians(x[t], u, inv_mass, J, Jinv, g, h, Fxu, work)
+        for i in range(NX):
+            for j in range(NX):
+                Fxv[t, i, j] = Fxu[i, j]
+            for j in range(NU):
+                Fxv[t, i, NX + j] = (
+                    Fxu[i, 12] * mix[0, j] + Fxu[i, 13] * mix[1, j]
+                    + Fxu[i, 14] * mix[2, j] + Fxu[i, 15] * mix[3, j]
+                )  # fmt: skip
+
+
+@njit(cache=True, error_model="numpy")
+def _solve_one(
+    x_init: F64, C: F64, c: F64, nu_ref: F64, C_N: F64, c_N: F64, x_ref_N: F64, mix: F64,
+    lower: F64, upper: F64, body: Body, v_init: F64, settings: F64, alphas: F64, qp_steps: F64,
+    x: F64, v: F64, side: I8,
+) -> tuple[float, bool, int]:  # fmt: skip
+    """:func:`ilqr.solve` for one problem; writes x (N+1, 12), v (N, 4), side (N, 4).
+
+    ``settings`` = (max_iterations, tol_step, reg_init, reg_min, reg_max, reg_factor,
+    armijo); ``alphas`` = (1, fallback step lengths...).
+
+    Returns:
+        ``(cost, converged, iterations)``.
+    """
+    N = nu_ref.shape[0]
+    max_it, tol = int(settings[0]), settings[1]
+    reg, reg_min, reg_max = settings[2], settings[3], settings[4]
+    factor, armijo = settings[5], settings[6]
+    Fxv = np.empty((N, NX, NV))
+    K = np.zeros((N, NU, NX))
+    k = np.zeros((N, NU))
+    kw = np.zeros((N, NU))
+    xa = np.empty((N + 1, NX))
+    va = np.empty((N, NU))
+    buf = np.empty(SCRATCH_SIZE)
+    jw = np.empty((5, NX, NV))
+    sw = np.empty((5, NX))
+    u = np.empty(NU)
+    free = np.ones(NU, dtype=np.bool_)
+    dd = np.empty(NV)
+    Fxu = np.empty((NX, NV))
+    box = (mix, lower, upper)
+    for t in range(N):
+        for i in range(NU):
+            va[t, i] = min(max(v_init[t, i], lower[i]), upper[i])
+    _rollout(x_init, x, va, K, k, 1.0, False, box, body, x, v, u, sw)
+    cost = _cost(C, c, nu_ref, C_N, c_N, x_ref_N, x, v, dd)
+    Ja = cost
+    active, converged, use_warm, it = True, False, False, 0
+    while it < max_it:
+        _linearise(x, v, mix, body, Fxv, Fxu, u, jw)
+        ok, dV1, dV2 = backward(
+            C, c, nu_ref, C_N, c_N, x_ref_N, lower, upper, Fxv, x, v, reg, kw, use_warm,
+            K, k, side, qp_steps, buf, free,
+        )  # fmt: skip
+        kmax = 0.0
+        for t in range(N):
+            for i in range(NU):
+                kmax = nanmax(kmax, abs(k[t, i]))
+        if active and ok and kmax <= tol:
+            converged = True
+        if converged or not active:
+            break
+        it += 1
+        accepted = False
+        if ok:
+            for a in alphas:
+                _rollout(x_init, x, v, K, k, a, True, box, body, xa, va, u, sw)
+                Ja = _cost(C, c, nu_ref, C_N, c_N, x_ref_N, xa, va, dd)
+                expected = -(a * dV1 + a * a * dV2)
+                noise = 1e-13 * (1.0 + abs(cost))
+                if (cost - Ja >= armijo * expected) or (expected <= noise and Ja <= cost + noise):
+                    accepted = True
+                    break
+        if accepted:
+            x[:, :] = xa
+            v[:, :] = va
+            cost = Ja
+            reg = max(reg / factor, reg_min)
+        else:
+            reg = reg * factor
+        active = reg <= reg_max
+        kw[:, :] = k
+        use_warm = ok
+    return cost, converged, it
+
+
+@njit(cache=True, error_model="numpy")
+def _solve_batch(
+    x_init: F64, C: F64, c: F64, nu_ref: F64, C_N: F64, c_N: F64, x_ref_N: F64, mix: F64,
+    lower: F64, upper: F64, inv_mass: F64, J: F64, Jinv: F64, g: float, h: float,
+    v_init: F64, settings: F64, alphas: F64, qp_steps: F64,
+    x_out: F64, v_out: F64, side_out: I8, cost_out: F64,
+    conv_out: npt.NDArray[np.bool_], it_out: npt.NDArray[np.int64],
+) -> None:  # fmt: skip
+    """Solve every problem of the batch (inputs batch-major, outputs time-major)."""
+    Bn, N = x_init.shape[0], nu_ref.shape[1]
+    bs = 1 if C.shape[0] > 1 else 0
+    x = np.empty((N + 1, NX))
+    v = np.empty((N, NU))
+    side = np.zeros((N, NU), dtype=np.int8)
+    for b in range(Bn):
+        cost, conv, it = _solve_one(
+            x_init[b], C[b * bs], c[b], nu_ref[b], C_N[b], c_N[b], x_ref_N[b], mix, lower[b],
+            upper[b], (inv_mass[b], J[b], Jinv[b], g, h), v_init[b], settings, alphas, qp_steps,
+            x, v, side,
+        )  # fmt: skip
+        x_out[:, b, :] = x
+        v_out[:, b, :] = v
+        side_out[:, b, :] = side
+        cost_out[b], conv_out[b], it_out[b] = cost, conv, it
+
+
+def _np(t: Tensor) -> F64:
+    out: F64 = t.detach().contiguous().numpy()
+    return out
+
+
+def compact_problem(data: OCPData, static: OCPStatic) -> Problem:
+    """:func:`build_problem` keeping a broadcast stage weight broadcast.
+
+    ``MPC.forward`` expands one (16, 16) weight to (B, N, 16, 16); building C from the
+    expanded view would form B·N identical products and copy them into the kernel. Here a
+    batch or time axis of ``data.Q`` with stride 0 is cut to length 1, so the problem's ``C``
+    is (1|N, 1|B, 16, 16): valid input for :func:`solve` only.
+    """
+    Q = data.Q
+    for d in (0, 1):
+        if Q.shape[d] > 1 and Q.stride(d) == 0:
+            Q = Q.narrow(d, 0, 1)
+    return build_problem(data._replace(Q=Q), static)
+
+
+def solve(problem: Problem, v_init: Tensor, config: ILQRConfig) -> SolveResult:
+    """:func:`impc.control.ilqr.solve` in numba: same arguments, same :class:`SolveResult`.
+
+    Args:
+        problem: float64 CPU problem (read, never differentiated), from
+            :func:`build_problem` or :func:`compact_problem`.
+        v_init: (N, B, 4) initial controls (projected onto the box).
+        config: solver settings.
+
+    Returns:
+        :class:`SolveResult` with x (N+1, B, 12), v (N, B, 4), cost (B,), converged (B,),
+        iterations (largest over the batch), side (N, B, 4) and an empty history.
+    """
+    # v_init: (N, B, 4); problem tensors time-major, passed batch-major to the kernel
+    N, Bn = v_init.shape[0], v_init.shape[1]
+    if v_init.dtype != torch.float64 or v_init.device.type != "cpu":
+        raise ValueError("the numba solver needs float64 tensors on the CPU")
+    body = problem.body
+    settings = np.array(
+        [config.max_iterations, config.tol_step, config.reg_init, config.reg_min,
+         config.reg_max, config.reg_factor, config.armijo],
+        dtype=np.float64,
+    )  # fmt: skip
+    x = np.empty((N + 1, Bn, NX))
+    v = np.empty((N, Bn, NU))
+    side = np.empty((N, Bn, NU), dtype=np.int8)
+    cost = np.empty(Bn)
+    conv = np.empty(Bn, dtype=np.bool_)
+    its = np.empty(Bn, dtype=np.int64)
+    _solve_batch(
+        _np(problem.x_init), _np(problem.C.transpose(0, 1)), _np(problem.c.transpose(0, 1)),
+        _np(problem.nu_ref.transpose(0, 1)), _np(problem.C_N), _np(problem.c_N),
+        _np(problem.x_ref_N), _np(problem.mix), _np(problem.lower), _np(problem.upper),
+        _np(body.inv_mass), _np(body.inertia), _np(body.inertia_inv), float(body.gravity_m_s2),
+        float(body.dt_s), _np(v_init.transpose(0, 1)), settings, _ALPHAS, _QP_STEPS,
+        x, v, side, cost, conv, its,
+    )  # fmt: skip
+    return SolveResult(
+        torch.from_numpy(x), torch.from_numpy(v), torch.from_numpy(cost),
+        torch.from_numpy(conv), int(its.max()) if Bn else 0, torch.from_numpy(side), [],
+    )  # fmt: skip
+
+
+_ALPHAS = np.array((1.0, *_ALPHAS_FALLBACK), dtype=np.float64)
+_QP_STEPS = np.array(QP_STEPS, dtype=np.float64)
+
+
+class FastImplicitMPC(ImplicitMPC):
+    """:class:`~impc.control.gradients.ImplicitMPC` with the numba solve in its forward.
+
+    The backward (the implicit adjoint, in torch) is inherited unchanged: it needs only the
+    converged trajectory, the clamped set and the problem data saved here.
+    """
+
+    @staticmethod
+    def forward(
+        ctx: Any,
+        static: OCPStatic,
+        config: ILQRConfig,
+        exact_hessian: bool,
+        info: dict[str, Any],
+        v_init: Tensor,
+        *fields: Tensor,
+    ) -> tuple[Tensor, Tensor]:
+        data = OCPData(*fields)
+        res = solve(compact_problem(data, static), v_init, config)
+        info["result"] = res
+        ctx.static, ctx.exact_hessian = static, exact_hessian
+        ctx.save_for_backward(res.x, res.v, res.side, *fields)
+        return res.x, res.v
+
+
+__all__ = ["FastImplicitMPC", "compact_problem", "solve"]

@@ -1,0 +1,204 @@
+"""The numba solver against the torch solver: same iterates, same answers, batch = single."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from impc.control import MPC, ILQRConfig, MPCConfig, fast_ilqr, hover_reference, ilqr
+from impc.control.cost import CostWeights
+from impc.control.fast_model import step as fast_step
+from impc.control.fast_model import step_jacobians as fast_step_jacobians
+from impc.control.model import make_rigid_body, step_jacobians
+from impc.control.problem import OCPData, OCPStatic, Problem, build_problem
+from impc.dynamics.mixer import mixer_matrix
+from impc.dynamics.quadrotor import rk4_step
+from impc.dynamics.vehicle import VehicleParams
+
+from .conftest import tilted
+
+F64 = torch.float64
+N = 20
+TOL = 1e-9
+
+
+def _random_problem(
+    B: int, deg: float, limits: str, seed: int, random_weights: bool = True
+) -> tuple[Problem, torch.Tensor]:
+    """B random problems (states up to ``deg``, masses, inertias, weights, references)."""
+    g = torch.Generator().manual_seed(seed)
+    veh = VehicleParams()
+    x0 = torch.zeros(B, 12, dtype=F64)
+    x0[:, 3:6] = math.radians(deg) * (2 * torch.rand(B, 3, generator=g, dtype=F64) - 1)
+    x0[:, 9:12] = 0.5 * torch.randn(B, 3, generator=g, dtype=F64)
+    mass = veh.mass_kg * (0.8 + 0.4 * torch.rand(B, generator=g, dtype=F64))
+    J = torch.tensor(veh.inertia_kgm2, dtype=F64) * (0.8 + 0.4 * torch.rand(B, 1, 1, generator=g))
+    J = J.to(F64)
+    x_ref, u_ref = hover_reference(x0, mass, N, veh.gravity_m_s2)
+    Q = CostWeights().stage_matrix(F64).expand(B, N, 16, 16).clone()
+    p = torch.zeros(B, N, 16, dtype=F64)
+    if random_weights:
+        A = 0.3 * torch.randn(B, N, 16, 16, generator=g, dtype=F64)
+        Q = Q + A @ A.mT  # still positive definite, now dense
+        p = 0.1 * torch.randn(B, N, 16, generator=g, dtype=F64)
+        x_ref[..., 3:6] = 0.05 * torch.randn(B, N + 1, 3, generator=g, dtype=F64)
+    QN = CostWeights().terminal_matrix(F64).expand(B, 12, 12)
+    data = OCPData(x0, mass, J, Q, p, x_ref[:, :N], u_ref, QN, torch.zeros(B, 12, dtype=F64),
+                   x_ref[:, -1])  # fmt: skip
+    M = mixer_matrix(veh, F64)
+    if limits == "rotor":
+        lo = torch.full((B, 4), veh.rotor_thrust_min_n, dtype=F64)
+        hi = torch.full((B, 4), veh.rotor_thrust_max_n, dtype=F64)
+    elif limits == "wrench":
+        lo = torch.tensor([0.0, -0.5, -0.5, -0.1], dtype=F64).expand(B, 4)
+        hi = torch.tensor([28.0, 0.5, 0.5, 0.1], dtype=F64).expand(B, 4)
+        M = torch.eye(4, dtype=F64)
+    else:
+        lo, hi = torch.full((B, 4), -math.inf, dtype=F64), torch.full((B, 4), math.inf, dtype=F64)
+    problem = build_problem(data, OCPStatic(M, lo, hi, 0.02, veh.gravity_m_s2))
+    v_init = torch.linalg.solve(M, u_ref.unsqueeze(-1)).squeeze(-1).transpose(0, 1)
+    return problem, v_init.contiguous()
+
+
+def _compare(a: ilqr.SolveResult, b: ilqr.SolveResult) -> tuple[float, float]:
+    assert a.iterations == b.iterations
+    assert torch.equal(a.converged, b.converged)
+    assert torch.equal(a.side, b.side)
+    du = float((a.v - b.v).abs().max())
+    dx = float((a.x - b.x).abs().max())
+    assert du <= TOL, du
+    assert dx <= TOL, dx
+    assert float((a.cost - b.cost).abs().max()) <= TOL * float(1 + a.cost.abs().max())
+    return du, dx
+
+
+def test_fast_model_equals_torch_model() -> None:
+    g = torch.Generator().manual_seed(3)
+    x = 0.5 * torch.randn(6, 12, generator=g, dtype=F64)
+    u = torch.randn(6, 4, generator=g, dtype=F64) + torch.tensor([14.0, 0, 0, 0], dtype=F64)
+    m = 1.0 + torch.rand(6, generator=g, dtype=F64)
+    J = torch.diag_embed(0.02 + 0.05 * torch.rand(6, 3, generator=g, dtype=F64))
+    J[:, 0, 1] = J[:, 1, 0] = 0.003
+    body = make_rigid_body(m, J, 0.02)
+    x_next, Fx, Fu = step_jacobians(x, u, body)
+    Fxu = np.zeros((12, 16))
+    out = np.zeros(12)
+    for b in range(6):
+        args = (x[b].numpy(), u[b].numpy(), float(1 / m[b]), J[b].numpy(),
+                body.inertia_inv[b].contiguous().numpy(), body.gravity_m_s2, 0.02)  # fmt: skip
+        fast_step_jacobians(*args, Fxu, np.zeros((5, 12, 16)))
+        fast_step(*args, out, np.zeros((5, 12)))
+        assert float((torch.from_numpy(Fxu) - torch.cat((Fx[b], Fu[b]), -1)).abs().max()) < 1e-13
+        assert float((torch.from_numpy(out) - x_next[b]).abs().max()) < 1e-14
+
+
+@pytest.mark.parametrize(
+    ("limits", "deg", "min_active"), [("none", 15.0, 0), ("rotor", 20.0, 8), ("wrench", 20.0, 4)]
+)
+def test_fast_equals_torch(limits: str, deg: float, min_active: int) -> None:
+    problem, v_init = _random_problem(4, deg, limits, seed=7)
+    cfg = ILQRConfig()
+    ref = ilqr.solve(problem, v_init, cfg)
+    fast = fast_ilqr.solve(problem, v_init, cfg)
+    du, dx = _compare(ref, fast)
+    assert int((ref.side != 0).sum()) >= min_active
+    assert bool(ref.converged.all())
+    assert ref.iterations >= 3  # a real solve, not a no-op
+    print(f"{limits}: |Δv| {du:.1e}, |Δx| {dx:.1e}, {int((ref.side != 0).sum())} clamped")
+
+
+def test_mixed_batch_with_a_converged_warm_start() -> None:
+    problem, v_init = _random_problem(3, 20.0, "rotor", seed=11, random_weights=False)
+    tight = ilqr.solve(problem, v_init, ILQRConfig(tol_step=1e-10, max_iterations=100))
+    warm = v_init.clone()
+    warm[:, 0] = tight.v[:, 0]  # problem 0 starts at its solution, the others cold
+    cfg = ILQRConfig()
+    ref = ilqr.solve(problem, warm, cfg)
+    fast = fast_ilqr.solve(problem, warm, cfg)
+    _compare(ref, fast)
+    assert bool(fast.converged.all())
+    assert torch.equal(fast.v[:, 0], tight.v[:, 0])  # converged at iteration 0: untouched
+    alone = fast_ilqr.solve(_select(problem, [0]), warm[:, :1].contiguous(), cfg)
+    assert alone.iterations == 0
+    assert fast.iterations > 2
+
+
+def _select(problem: Problem, idx: list[int]) -> Problem:
+    """Problems ``idx`` of the batch (time-major fields sliced on axis 1)."""
+    i = torch.tensor(idx)
+    body = problem.body._replace(
+        inv_mass=problem.body.inv_mass[i],
+        inertia=problem.body.inertia[i],
+        inertia_inv=problem.body.inertia_inv[i],
+    )
+    return problem._replace(
+        body=body, x_init=problem.x_init[i], C=problem.C[:, i], c=problem.c[:, i],
+        nu_ref=problem.nu_ref[:, i], C_N=problem.C_N[i], c_N=problem.c_N[i],
+        x_ref_N=problem.x_ref_N[i], lower=problem.lower[i], upper=problem.upper[i],
+    )  # fmt: skip
+
+
+def test_batch_equals_single_solves_bit_for_bit() -> None:
+    problem, v_init = _random_problem(5, 25.0, "rotor", seed=5)
+    cfg = ILQRConfig()
+    batch = fast_ilqr.solve(problem, v_init, cfg)
+    for b in range(5):
+        one = fast_ilqr.solve(_select(problem, [b]), v_init[:, b : b + 1].contiguous(), cfg)
+        assert torch.equal(one.x[:, 0], batch.x[:, b])
+        assert torch.equal(one.v[:, 0], batch.v[:, b])
+        assert torch.equal(one.side[:, 0], batch.side[:, b])
+        assert torch.equal(one.cost[0], batch.cost[b])
+        assert one.iterations <= batch.iterations
+
+
+def test_closed_loop_first_actions_agree(truth: tuple[torch.Tensor, torch.Tensor]) -> None:
+    mass, J = truth
+    veh = VehicleParams()
+    mpcs = [MPC(veh, MPCConfig(backend=b)) for b in ("torch", "numba")]
+    xs = [tilted(20.0), tilted(20.0)]
+    worst = 0.0
+    clamped = 0
+    for _ in range(20):
+        with torch.no_grad():
+            sols = [m(x, mass, J) for m, x in zip(mpcs, xs, strict=True)]
+        worst = max(worst, float((sols[0].first_action - sols[1].first_action).abs().max()))
+        assert sols[0].iterations == sols[1].iterations
+        res = mpcs[1].last_result
+        assert res is not None
+        clamped += int((res.side != 0).sum())
+        xs = [rk4_step(x, s.first_action, mass, J, 0.02) for x, s in zip(xs, sols, strict=True)]
+    assert worst <= 1e-8, worst
+    assert clamped > 0  # the loop did hit rotor limits
+    print(f"closed loop 20 steps: max |Δu₀| = {worst:.1e}")
+
+
+def test_implicit_gradients_equal_through_both_backends(
+    truth: tuple[torch.Tensor, torch.Tensor],
+) -> None:
+    mass, J = truth
+    grads = []
+    for backend in ("torch", "numba"):
+        mpc = MPC(VehicleParams(), MPCConfig(backend=backend, warm_start=False))
+        m = mass.clone().requires_grad_(True)
+        Jg = J.clone().requires_grad_(True)
+        sol = mpc(tilted(20.0, 2), m, Jg)
+        grads.append(torch.autograd.grad(sol.x[:, 1:4].square().sum() + sol.u[:, 0, 1].sum(),
+                                         (m, Jg)))  # fmt: skip
+    for a, b in zip(*grads, strict=True):
+        assert float((a - b).abs().max()) <= 1e-7 * float(a.abs().max())
+
+
+def test_backend_selection_and_errors(truth: tuple[torch.Tensor, torch.Tensor]) -> None:
+    mass, J = truth
+    with pytest.raises(ValueError, match="backend"):
+        MPCConfig(backend="cuda")  # type: ignore[arg-type]
+    mpc = MPC(VehicleParams(), MPCConfig(backend="numba"))
+    with pytest.raises(ValueError, match="float64"):
+        mpc(tilted(10.0).float(), mass.float(), J.float())
+    sol32 = MPC(VehicleParams(), MPCConfig())(tilted(10.0).float(), mass.float(), J.float())
+    sol64 = MPC(VehicleParams(), MPCConfig())(tilted(10.0), mass, J)
+    assert sol32.u.dtype == torch.float32  # auto falls back to torch
+    assert float((sol32.u.double() - sol64.u).abs().max()) < 1e-3
