@@ -34,10 +34,11 @@ def scratch_repo(tmp: Path) -> Path:
     shutil.copytree(ROOT / "impc", repo / "impc", ignore=shutil.ignore_patterns("__pycache__"))
     shutil.copytree(ROOT / "pipeline", repo / "pipeline")
     shutil.copy(ROOT / "dvc.yaml", repo / "dvc.yaml")
+    shutil.copy(ROOT / ".dvcignore", repo / ".dvcignore")
     shutil.copy(ROOT / "pipeline" / "params-smoke.yaml", repo / "pipeline" / "params.yaml")
     if SHARED.is_dir():
         (tmp / "shared").symlink_to(SHARED.parent.parent, target_is_directory=True)
-    _dvc(repo, "init", "--no-scm", "-q")
+    _dvc(repo, "init", "--no-scm", "-q", "--force")
     return repo
 
 
