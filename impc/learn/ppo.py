@@ -291,7 +291,10 @@ def _normalise_zip(path: Path) -> None:
 def save_policy(model: PPO, config: PPOTrainConfig, vehicle: VehicleParams, folder: Path) -> None:
     """Write ``policy.zip`` and ``config.json`` (what :class:`PPOController` loads) to a folder."""
     folder = Path(folder)
-    model.save(folder / POLICY_FILE)
+    # SB3 stores the wall-clock start and per-episode wall times in the zip (for its logs):
+    # leave them out, so the same policy gives the same bytes.
+    model.start_time = 0
+    model.save(folder / POLICY_FILE, exclude=["ep_info_buffer", "ep_success_buffer"])
     _normalise_zip(folder / POLICY_FILE)
     meta = {
         "train": config.model_dump(mode="json"),
