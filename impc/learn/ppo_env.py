@@ -77,7 +77,7 @@ class PPOEnvConfig(BaseModel):
     wind_start_s: tuple[float, float] = Field(
         (0.2, 2.0), description="gust onset uniform in [lo, hi], s"
     )
-    impulse_duration_s: float = Field(0.05, gt=0.0, description="impulse gust length, s")
+    impulse_duration_s: float = Field(0.1, gt=0.0, description="impulse gust length, s")
     step_duration_s: float = Field(0.3, gt=0.0, description="step gust length, s (paper: 0.3)")
     initial_position_m: tuple[float, float, float] = Field(
         (0.0, 0.0, 10.0), description="start position in W, m"

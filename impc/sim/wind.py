@@ -29,14 +29,17 @@ class AeroParams:
     Attributes:
         drag_coeff: C_d, dimensionless (a bluff quadrotor body with arms and props ≈ 1.0).
         air_density_kg_m3: ρ at sea level, 15 °C (ISA), kg/m³.
-        frontal_area_m2: A, the projected area facing the wind, m² (Iris body + arms ≈ 0.05).
+        frontal_area_m2: A, the projected area facing the wind, m². 0.08 m² (Iris body, arms,
+            gimbal and legs seen side-on) is also the value at which IMU+MPC at the initial
+            guess loses control at the paper's breaking speeds (impulse 45, step 35 m/s);
+            see docs/SIMULATOR.md.
         cop_offset_m: centre of pressure relative to the centre of mass, body FLU, m (above
             the CoM: rotors and arms sit over the battery, so a gust pitches the nose into it).
     """
 
     drag_coeff: float = 1.0
     air_density_kg_m3: float = 1.225
-    frontal_area_m2: float = 0.05
+    frontal_area_m2: float = 0.08
     cop_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.05)
 
     def __post_init__(self) -> None:

@@ -1,3 +1,3 @@
 # Level hover from rest: the 0° cell of the learned-parameter table (paper Table 3).
 name: hover
-duration_s: 3.0
+duration_s: 5.0

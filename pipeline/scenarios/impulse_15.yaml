@@ -1,4 +1,4 @@
 # Impulse gust against the heading at 0.2 s of a level hover (paper Table 2, Fig. 3a).
 name: impulse_15
-duration_s: 3.0
-wind: {kind: impulse, speed_m_s: 15, start_s: 0.2, duration_s: 0.05, direction: against_heading}
+duration_s: 5.0
+wind: {kind: impulse, speed_m_s: 15, start_s: 0.2, duration_s: 0.1, direction: against_heading}

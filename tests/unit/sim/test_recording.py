@@ -34,7 +34,7 @@ def test_topics_rates_and_frames() -> None:
     R = quat_to_matrix(torch.from_numpy(sim.gt_state[0, 1:, 6:10])).numpy()
     f_w = np.einsum("nij,nj->ni", R, log.disturbance.force_n)
     assert np.allclose(f_w, sim.disturbance[0, :, 0:3], atol=1e-12)
-    assert np.abs(f_w[40:100, 0]).max() > 5.0  # ~ 0.5 C_d rho A 15^2 = 6.9 N during the gust
+    assert np.abs(f_w[40:100, 0]).max() > 5.0  # 0.5 C_d rho A 15^2 = 11 N during the gust
 
 
 def test_lost_flight_log_ends_at_the_loss() -> None:

@@ -72,15 +72,16 @@ def test_zero_order_hold_commands_respect_rotor_limits() -> None:
 
 
 def test_classic_integrator_attitude_rmse_is_in_the_papers_range() -> None:
-    # Paper Table 1: IMU+MPC attitude RMSE 7.7-8.4 x 1e-3 rad. Ten flights, 3 s each.
-    hover = Scenario(name="tilt10", duration_s=3.0, initial_euler_deg=(10.0, 10.0, 10.0))
+    # Paper Table 1: IMU+MPC attitude RMSE 7.7-8.4 x 1e-3 rad; the issue's bar 5-10 x 1e-3.
+    # Ten flights, 5 s each (the scenarios' length).
+    hover = Scenario(name="tilt10", duration_s=5.0, initial_euler_deg=(10.0, 10.0, 10.0))
     r = fly([FlightSpec(hover, s) for s in range(10)], PDAttitudeController(VEHICLE), VEHICLE)
     rmse = []
     for i in range(10):
         q_est = euler_to_quat(torch.from_numpy(r.estimate[i, :, 3:6])).numpy()
         q_true = r.gt_state[i, ::4][: len(q_est), 6:10]
         rmse.append(rotation_rmse_rad(q_est, q_true))
-    assert 3e-3 < float(np.mean(rmse)) < 12e-3
+    assert 5e-3 < float(np.mean(rmse)) < 10e-3
 
 
 def test_strong_step_gust_loses_control_and_freezes() -> None:
