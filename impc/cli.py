@@ -8,9 +8,15 @@ from pathlib import Path
 from typing import Annotated, Any, ParamSpec, TypeVar
 
 import typer
+from pydantic import BaseModel
 
 import impc
 from impc.errors import ImpcError
+from impc.stages.config import describe_fields
+from impc.stages.evaluate import EvalConfig
+from impc.stages.generate import GenerateConfig
+from impc.stages.ingest import IngestConfig
+from impc.stages.train import TrainStageConfig
 
 P = ParamSpec("P")
 R = TypeVar("R")
@@ -48,7 +54,16 @@ def version() -> None:
     typer.echo(impc.__version__)
 
 
-@app.command()
+def _keys(model: type[BaseModel], section: str) -> str:
+    """``--help`` epilog: every key of the stage's params section, from the field docs."""
+    lines = describe_fields(model).splitlines()
+    return (
+        f"Config keys (section {section!r} of --params; override with --set KEY=VALUE):\n\n"
+        + "\n\n".join(lines)
+    )
+
+
+@app.command(epilog=_keys(IngestConfig, "ingest"))
 @user_errors
 def ingest(
     file: Annotated[
@@ -105,7 +120,7 @@ PARAMS_OPT = typer.Option(help="the pipeline's params file")
 SET_OPT = typer.Option("--set", help="override a key of the stage's section: KEY=VALUE")
 
 
-@app.command()
+@app.command(epilog=_keys(GenerateConfig, "generate"))
 @user_errors
 def generate(
     params: Annotated[Path, PARAMS_OPT] = Path("pipeline/params.yaml"),
@@ -138,7 +153,7 @@ def generate(
     Console().print(table)
 
 
-@app.command("eval")
+@app.command("eval", epilog=_keys(EvalConfig, "eval"))
 @user_errors
 def evaluate(
     params: Annotated[Path, PARAMS_OPT] = Path("pipeline/params.yaml"),
@@ -166,7 +181,7 @@ def evaluate(
     Console().print(f"report: {report}")
 
 
-@app.command()
+@app.command(epilog=_keys(TrainStageConfig, "train"))
 @user_errors
 def train(
     variant: Annotated[

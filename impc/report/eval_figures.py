@@ -99,10 +99,11 @@ def _learned(models_dir: Path, out: Path) -> list[tuple[str, str]]:
         if not path.is_file():
             continue
         df = pl.read_csv(path)
-        x = "step" if "step" in df.columns else df.columns[0]
+        x = "iteration" if "iteration" in df.columns else df.columns[0]
         for col in df.columns:
-            if col.endswith("_err_pct"):
-                ax.plot(df[x].to_numpy(), df[col].abs().to_numpy(), lw=1.1, label=f"{model}: {col}")
+            if col.endswith("_err"):
+                y = 100.0 * df[col].abs().to_numpy()
+                ax.plot(df[x].to_numpy(), y, lw=1.1, label=f"{model}: {col.removesuffix('_err')}")
                 drawn = True
     if not drawn:
         plt.close(fig)

@@ -89,6 +89,32 @@ def table2(agg: pl.DataFrame, variants: Sequence[str], speeds: Sequence[int]) ->
     return pl.DataFrame(out)
 
 
+def claims(agg: pl.DataFrame, ours: str = "impc", base: str = "imu_mpc") -> pl.DataFrame:
+    """The paper's claim, cell by cell: is ``ours`` no worse than ``base`` on SSE and ST?
+
+    Returns one row per (kind, level) both variants flew: the two means of each metric and
+    whether ``ours`` is no worse (a lost flight counts as worse than any kept one).
+    """
+    rows = []
+    cells = (
+        agg.filter(pl.col("variant") == base).select("kind", "level").unique(maintain_order=True)
+    )
+    for kind, level in cells.iter_rows():
+        a, b = _cell(agg, ours, kind, level), _cell(agg, base, kind, level)
+        if a is None or b is None or str(kind).startswith("sweep_"):
+            continue
+        row: dict[str, object] = {"cell": f"{kind} {level:g}"}
+        for col, label in (("sse_deg", "SSE (°)"), ("settling_time_s", "ST (s)")):
+            ma, mb = a[f"{col}_mean"], b[f"{col}_mean"]
+            row[f"{label} {paper.VARIANT_LABELS[ours]}"] = _pm(ma, a[f"{col}_std"])  # type: ignore[arg-type]
+            row[f"{label} {paper.VARIANT_LABELS[base]}"] = _pm(mb, b[f"{col}_std"])  # type: ignore[arg-type]
+            lost = int(a["lost"]) > int(b["lost"])  # type: ignore[call-overload]
+            ok = not lost and (ma is not None and mb is not None and ma <= mb)  # type: ignore[operator]
+            row[f"{label} no worse"] = "yes" if ok else "NO"
+        rows.append(row)
+    return pl.DataFrame(rows)
+
+
 def to_markdown(df: pl.DataFrame) -> str:
     """A GitHub-flavoured Markdown table of ``df`` (values as strings)."""
     cols = df.columns
@@ -106,4 +132,4 @@ def write_table(df: pl.DataFrame, stem: Path) -> None:
         tmp.write_text(to_markdown(df), encoding="utf-8")
 
 
-__all__ = ["METRICS", "aggregate", "table1", "table2", "to_markdown", "write_table"]
+__all__ = ["METRICS", "aggregate", "claims", "table1", "table2", "to_markdown", "write_table"]

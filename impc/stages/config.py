@@ -108,13 +108,25 @@ def load_section(
     return validate(model, merged, params_path, section)
 
 
-def describe_fields(model: type[BaseModel]) -> str:
-    """One line per field, ``name (type, default): description`` for ``--help`` texts."""
+def describe_fields(model: type[BaseModel], prefix: str = "") -> str:
+    """Every key of ``model`` (nested sections as dotted keys) with its default and docs.
+
+    This is what ``--help`` prints under "Config keys", so the config's field descriptions
+    are the single source of the CLI's documentation.
+    """
     lines = []
     for name, info in model.model_fields.items():
-        ann = getattr(info.annotation, "__name__", str(info.annotation))
-        default = "" if info.is_required() else f", default {info.default!r}"
-        lines.append(f"{name} ({ann}{default}): {info.description or ''}".rstrip(": "))
+        key = f"{prefix}{name}"
+        ann = info.annotation
+        if isinstance(ann, type) and issubclass(ann, BaseModel):
+            lines.append(describe_fields(ann, f"{key}."))
+            continue
+        default = (
+            "required"
+            if info.is_required()
+            else f"default {info.get_default(call_default_factory=True)!r}"
+        )
+        lines.append(f"{key} ({default}): {info.description or ''}".rstrip(": "))
     return "\n".join(lines)
 
 

@@ -26,7 +26,7 @@ from impc.evaluation.variants import Variant, load
 from impc.io.atomic import atomic_dir
 from impc.report import paper
 from impc.report.eval_figures import write_figures
-from impc.report.tables import aggregate, table1, table2, to_markdown, write_table
+from impc.report.tables import aggregate, claims, table1, table2, to_markdown, write_table
 from impc.sim.config import SimConfig
 from impc.sim.scenario import Scenario, load_scenario
 from impc.sim.simulator import SimResult
@@ -132,16 +132,23 @@ def run(
     t2 = table2(agg, names, speeds)
     br = breaking_speeds(flights)
     rt = pl.DataFrame(runtime)
+    check = claims(agg) if {"impc", "imu_mpc"} <= set(names) else pl.DataFrame()
     metrics = _metrics(agg, br, rt)
+    if not check.is_empty():
+        worse = [r["cell"] for r in check.to_dicts() if "NO" in r.values()]
+        metrics["claim_impc_no_worse_than_imu_mpc"] = {"cells": check.height, "worse_in": worse}
     with atomic_dir(paths.reports_dir) as out:
         flights.write_csv(out / "flights.csv")
         write_table(t1, out / "table1_initial")
         write_table(t2, out / "table2_wind")
         write_table(br, out / "breaking_speeds")
         write_table(rt, out / "runtime")
+        if not check.is_empty():
+            write_table(check, out / "claim_impc_vs_imu_mpc")
         figures = write_figures(kept, paths.models_dir, out)
         (out / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True) + "\n")
-        (out / "report.md").write_text(_report(t1, t2, br, rt, figures, cfg), encoding="utf-8")
+        text = _report(t1, t2, br, rt, check, figures, cfg)
+        (out / "report.md").write_text(text, encoding="utf-8")
     return metrics
 
 
@@ -161,8 +168,28 @@ def _metrics(agg: pl.DataFrame, br: pl.DataFrame, rt: pl.DataFrame) -> dict[str,
     return out
 
 
-def _report(t1: pl.DataFrame, t2: pl.DataFrame, br: pl.DataFrame, rt: pl.DataFrame,
-            figures: list[tuple[str, str]], cfg: EvalConfig) -> str:  # fmt: skip
+def _claim_text(check: pl.DataFrame) -> str:
+    if check.is_empty():
+        return "Not checked: iMPC and IMU+MPC were not both evaluated.\n"
+    worse = [r["cell"] for r in check.to_dicts() if "NO" in r.values()]
+    head = (
+        f"iMPC is no worse than IMU+MPC on SSE and ST in all {check.height} cells.\n"
+        if not worse
+        else f"iMPC is **worse** than IMU+MPC on SSE or ST in {len(worse)} of {check.height} "
+        f"cells: {', '.join(worse)}. The paper claims it is better in all of them.\n"
+    )
+    return head + "\n" + to_markdown(check)
+
+
+def _report(
+    t1: pl.DataFrame,
+    t2: pl.DataFrame,
+    br: pl.DataFrame,
+    rt: pl.DataFrame,
+    check: pl.DataFrame,
+    figures: list[tuple[str, str]],
+    cfg: EvalConfig,
+) -> str:
     parts = [
         "# Evaluation report\n",
         f"Closed loop on the simulator, {cfg.seeds_per_cell} seeds per cell (mean ± std over "
@@ -170,6 +197,8 @@ def _report(t1: pl.DataFrame, t2: pl.DataFrame, br: pl.DataFrame, rt: pl.DataFra
         "Geng (L4DC 2025), Tables 1–2, customised simulation.\n",
         "## Table 1: initial attitude on all three axes\n", to_markdown(t1),
         "## Table 2: impulse and step wind gusts\n", to_markdown(t2),
+        "## The paper's claim: iMPC no worse than IMU+MPC (SSE and ST, every cell)\n",
+        _claim_text(check),
         "## Wind sweep: speed at which each variant loses control\n",
         f"Paper: iMPC impulse {paper.BREAKING_SPEED_M_S['impulse']['impc']:g} m/s, step "
         f"{paper.BREAKING_SPEED_M_S['step']['impc']:g} m/s; PPO 15 m/s.\n", to_markdown(br),

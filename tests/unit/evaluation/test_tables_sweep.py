@@ -86,3 +86,16 @@ def test_learned_vehicle_reads_mass_and_inertia(tmp_path: Path) -> None:
     (tmp_path / "learned_params.json").write_text("{}")
     with pytest.raises(ImpcError, match="unreadable learned parameters"):
         learned_vehicle(tmp_path, VehicleParams())
+
+
+def test_claims_flag_the_cells_where_impc_is_worse() -> None:
+    from impc.report.tables import claims
+
+    flights = pl.DataFrame(
+        [_flight("imu_mpc", "initial", 10.0, 0.30), _flight("impc", "initial", 10.0, 0.28),
+         _flight("imu_mpc", "step", 20.0, 0.60), _flight("impc", "step", 20.0, 0.65)]
+    )  # fmt: skip
+    rows = {r["cell"]: r for r in claims(aggregate(flights)).to_dicts()}
+    assert rows["initial 10"]["ST (s) no worse"] == "yes"
+    assert rows["step 20"]["ST (s) no worse"] == "NO"
+    assert rows["step 20"]["SSE (°) no worse"] == "yes"  # equal SSE is no worse
