@@ -84,11 +84,10 @@ def test_one_param_reruns_only_its_dependents(smoke: Path) -> None:
     assert "Running stage 'eval'" in out
     assert "Running stage 'generate'" not in out
     assert "Running stage 'train@impc'" not in out
-    data["generate"]["seed"] += 1  # a generate param: generate and everything after it
-    params.write_text(yaml.safe_dump(data, sort_keys=False))
+    data["generate"]["seed"] += 1  # a generate param: generate changes (and, once rerun,
+    params.write_text(yaml.safe_dump(data, sort_keys=False))  # its data changes train's deps)
     status = _dvc(smoke, "status")
-    for stage in ("generate:", "train@mpc_plus:", "eval:"):
-        assert stage in status
+    assert "generate:" in status
     assert "train_ppo:" not in status  # PPO learns on the simulator, not from the logs
 
 
