@@ -9,6 +9,7 @@ moment constant of 0.06 m (yaw reaction torque per newton of thrust).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -113,16 +114,13 @@ class VehicleParams:
             (r[0] * inertia_factor, r[1] * inertia_factor, r[2] * inertia_factor)
             for r in self.inertia_kgm2
         )
-        return VehicleParams(
-            mass_kg=self.mass_kg * mass_factor,
-            inertia_kgm2=inertia,
-            arm_length_m=self.arm_length_m,
-            arm_angle_rad=self.arm_angle_rad,
-            rotor_thrust_min_n=self.rotor_thrust_min_n,
-            rotor_thrust_max_n=self.rotor_thrust_max_n,
-            yaw_moment_coeff_m=self.yaw_moment_coeff_m,
-            gravity_m_s2=self.gravity_m_s2,
-        )
+        return self.with_rigid_body(self.mass_kg * mass_factor, inertia)
+
+    def with_rigid_body(
+        self, mass_kg: float, inertia_kgm2: tuple[tuple[float, float, float], ...]
+    ) -> VehicleParams:
+        """A copy with another mass (kg) and inertia (kg·m²), validated; rotors unchanged."""
+        return dataclasses.replace(self, mass_kg=mass_kg, inertia_kgm2=inertia_kgm2)
 
 
 __all__ = ["VehicleParams", "diag_inertia"]

@@ -82,16 +82,10 @@ def learned_vehicle(folder: Path, base: VehicleParams) -> VehicleParams:
         J = tuple(tuple(float(v) for v in row) for row in data["inertia_kgm2"])
     except (ValueError, KeyError, TypeError) as exc:
         raise ImpcError(f"unreadable learned parameters ({exc})", path) from None
-    return VehicleParams(
-        mass_kg=mass,
-        inertia_kgm2=(J[0], J[1], J[2]),  # type: ignore[arg-type]
-        arm_length_m=base.arm_length_m,
-        arm_angle_rad=base.arm_angle_rad,
-        rotor_thrust_min_n=base.rotor_thrust_min_n,
-        rotor_thrust_max_n=base.rotor_thrust_max_n,
-        yaw_moment_coeff_m=base.yaw_moment_coeff_m,
-        gravity_m_s2=base.gravity_m_s2,
-    )
+    try:
+        return base.with_rigid_body(mass, J)  # type: ignore[arg-type]
+    except ValueError as exc:
+        raise ImpcError(f"unphysical learned parameters ({exc})", path) from None
 
 
 def learned_estimator(folder: Path) -> EstimatorFactory:
