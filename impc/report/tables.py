@@ -115,6 +115,25 @@ def claims(agg: pl.DataFrame, ours: str = "impc", base: str = "imu_mpc") -> pl.D
     return pl.DataFrame(rows)
 
 
+def table3(learned: dict[str, dict[str, object]]) -> pl.DataFrame:
+    """Table 3: learned mass and principal-inertia errors (%) of each parameter-learning
+    variant (from its ``learned_params.json``), beside the paper's worst case over 0–20°
+    (iMPC, 50 % initial offset: MOI ≤ 3.41 %, mass ≤ 1.69 %)."""
+    worst_moi = max(v[0] for v in paper.TABLE3_LEARNED.values())
+    worst_mass = max(v[1] for v in paper.TABLE3_LEARNED.values())
+    rows = []
+    for name, rep in learned.items():
+        errs = rep.get("errors", {})
+        assert isinstance(errs, dict)
+        row: dict[str, object] = {"variant": name, "objective": rep.get("objective", "")}
+        for key in ("mass_err", "Jxx_err", "Jyy_err", "Jzz_err"):
+            v = errs.get(key)
+            row[f"{key.removesuffix('_err')} error (%)"] = "" if v is None else f"{100 * v:+.2f}"
+        row["paper mass / MOI (%)"] = f"≤ {worst_mass:.2f} / ≤ {worst_moi:.2f}"
+        rows.append(row)
+    return pl.DataFrame(rows)
+
+
 def to_markdown(df: pl.DataFrame) -> str:
     """A GitHub-flavoured Markdown table of ``df`` (values as strings)."""
     cols = df.columns
@@ -132,4 +151,13 @@ def write_table(df: pl.DataFrame, stem: Path) -> None:
         tmp.write_text(to_markdown(df), encoding="utf-8")
 
 
-__all__ = ["METRICS", "aggregate", "claims", "table1", "table2", "to_markdown", "write_table"]
+__all__ = [
+    "METRICS",
+    "aggregate",
+    "claims",
+    "table1",
+    "table2",
+    "table3",
+    "to_markdown",
+    "write_table",
+]

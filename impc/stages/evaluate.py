@@ -26,7 +26,15 @@ from impc.evaluation.variants import Variant, load
 from impc.io.atomic import atomic_dir
 from impc.report import paper
 from impc.report.eval_figures import write_figures
-from impc.report.tables import aggregate, claims, table1, table2, to_markdown, write_table
+from impc.report.tables import (
+    aggregate,
+    claims,
+    table1,
+    table2,
+    table3,
+    to_markdown,
+    write_table,
+)
 from impc.sim.config import SimConfig
 from impc.sim.scenario import Scenario, load_scenario
 from impc.sim.simulator import SimResult
@@ -131,6 +139,7 @@ def run(
     speeds = sorted({int(c.level) for c in cells if c.kind in ("impulse", "step")})
     t2 = table2(agg, names, speeds)
     br = breaking_speeds(flights)
+    t3 = table3(_learned_reports(paths.models_dir, names))
     rt = pl.DataFrame(runtime)
     check = claims(agg) if {"impc", "imu_mpc"} <= set(names) else pl.DataFrame()
     metrics = _metrics(agg, br, rt)
@@ -142,14 +151,31 @@ def run(
         write_table(t1, out / "table1_initial")
         write_table(t2, out / "table2_wind")
         write_table(br, out / "breaking_speeds")
+        if not t3.is_empty():
+            write_table(t3, out / "table3_learned")
         write_table(rt, out / "runtime")
         if not check.is_empty():
             write_table(check, out / "claim_impc_vs_imu_mpc")
         figures = write_figures(kept, paths.models_dir, out)
         (out / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True) + "\n")
-        text = _report(t1, t2, br, rt, check, figures, cfg)
+        text = _report(t1, t2, br, rt, check, figures, cfg) + (
+            "\n## Table 3: learned mass and inertia (all training flights)\n\n"
+            "Per initial attitude (the paper's layout): `python benchmarks/train_table3.py`.\n\n"
+            + to_markdown(t3)
+            if not t3.is_empty()
+            else ""
+        )
         (out / "report.md").write_text(text, encoding="utf-8")
     return metrics
+
+
+def _learned_reports(models_dir: Path, variants: list[str]) -> dict[str, dict[str, Any]]:
+    out: dict[str, dict[str, Any]] = {}
+    for v, model in (("imu_mpc_plus", "mpc_plus"), ("impc", "impc")):
+        path = models_dir / model / "learned_params.json"
+        if v in variants and path.is_file():
+            out[model] = json.loads(path.read_text(encoding="utf-8"))
+    return out
 
 
 def _metrics(agg: pl.DataFrame, br: pl.DataFrame, rt: pl.DataFrame) -> dict[str, Any]:

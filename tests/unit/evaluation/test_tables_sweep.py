@@ -99,3 +99,15 @@ def test_claims_flag_the_cells_where_impc_is_worse() -> None:
     assert rows["initial 10"]["ST (s) no worse"] == "yes"
     assert rows["step 20"]["ST (s) no worse"] == "NO"
     assert rows["step 20"]["SSE (°) no worse"] == "yes"  # equal SSE is no worse
+
+
+def test_table3_reports_percent_errors_beside_the_paper() -> None:
+    from impc.report.tables import table3
+
+    rep = {"objective": "replay", "errors": {"mass_err": 0.002, "Jxx_err": -0.0133,
+                                             "Jyy_err": 0.0, "Jzz_err": 0.05}}  # fmt: skip
+    row = table3({"mpc_plus": rep}).to_dicts()[0]
+    assert row["mass error (%)"] == "+0.20"
+    assert row["Jxx error (%)"] == "-1.33"
+    assert row["Jzz error (%)"] == "+5.00"
+    assert row["paper mass / MOI (%)"] == "≤ 1.69 / ≤ 3.41"
