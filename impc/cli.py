@@ -169,6 +169,7 @@ def evaluate(
 
     cfg, paths = stage.load_config(params, set_ or [])
     stage.plan_cells(cfg, paths.scenarios_dir)  # validates before anything is shown
+    stage.check_models(cfg, paths)
     with _progress() as bar:
         task = bar.add_task("eval", total=None)
 

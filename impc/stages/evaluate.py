@@ -22,7 +22,7 @@ from impc.dynamics.vehicle import VehicleParams
 from impc.errors import ConfigError, ImpcError
 from impc.evaluation.grid import Cell, fly_cells, step_runtime_ms
 from impc.evaluation.sweep import breaking_speeds, sweep_cells
-from impc.evaluation.variants import Variant, load
+from impc.evaluation.variants import Variant, load, model_dir
 from impc.io.atomic import atomic_dir
 from impc.report import paper
 from impc.report.eval_figures import write_figures
@@ -100,6 +100,12 @@ def plan_cells(cfg: EvalConfig, scenarios_dir: Path) -> list[Cell]:
     if not cells:
         raise ConfigError("eval: no cells to fly (all scenario lists are empty)")
     return cells
+
+
+def check_models(cfg: EvalConfig, paths: EvalPaths) -> None:
+    """Raise a one-line error unless every requested variant's model folder exists."""
+    for v in cfg.variants:
+        model_dir(paths.models_dir, v)
 
 
 def run(
@@ -235,4 +241,4 @@ def _report(
     return "\n".join(parts)
 
 
-__all__ = ["EvalConfig", "EvalPaths", "load_config", "plan_cells", "run"]
+__all__ = ["EvalConfig", "EvalPaths", "check_models", "load_config", "plan_cells", "run"]
