@@ -63,9 +63,12 @@ class DenoisedStrapdown:
         W = self.net.config.window
         if self._history is None:
             self._history = np.repeat(raw[:, :1], W - 1, axis=1)
-        seq = np.concatenate((self._history, raw), 1)
-        with torch.no_grad():
-            fixed = self.net(torch.from_numpy(seq)).imu[:, -raw.shape[1] :].numpy()
+        seq = np.concatenate((self._history, raw), 1)  # (B, W-1+n, 6)
+        with torch.inference_mode():
+            # Only the n new samples' windows (the network's own windowing would build all).
+            wins = self.net.windows(torch.from_numpy(seq))[:, W - 1 :]  # (B, n, 6W)
+            corr = self.net.decoder(self.net.encoder(wins)) * self.net.out_scale
+            fixed = raw + corr.numpy()
         self._history = seq[:, seq.shape[1] - (W - 1) :]
         self.inner.update_block(
             np.ascontiguousarray(fixed[..., :3]), np.ascontiguousarray(fixed[..., 3:]), dt_s
