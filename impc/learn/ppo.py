@@ -20,6 +20,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import json
+import re
 import time
 import zipfile
 from collections.abc import Callable
@@ -272,14 +273,20 @@ def _write_curve(rows: list[dict[str, float]], csv_path: Path, png_path: Path, m
     plt.close(fig)
 
 
+_ADDRESS = re.compile(rb" at 0x[0-9a-f]+>")
+
+
 def _normalise_zip(path: Path) -> None:
     """Rewrite a zip with fixed entry times and order, so the same policy gives the same bytes.
 
-    SB3 stamps every entry with the current time; nothing else in it varies between runs
-    on one machine.
+    SB3 stamps every entry with the current time, and its description fields hold memory
+    addresses; nothing else in it varies between runs on one machine.
     """
     with zipfile.ZipFile(path) as zin:
         entries = sorted((i.filename, zin.read(i.filename)) for i in zin.infolist())
+    # SB3's "data" JSON also carries human-readable reprs with memory addresses
+    # ("<function ... at 0x7f...>"); they are not used when loading.
+    entries = [(n, _ADDRESS.sub(b" at 0x0>", d) if n == "data" else d) for n, d in entries]
     with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as zout:
         for name, data in entries:
             info = zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0))

@@ -3,7 +3,7 @@
 Reads section ``eval`` (:class:`EvalConfig`) and ``paths`` of ``params.yaml`` and the trained
 models; writes ``<reports_dir>/``: ``metrics.json`` (DVC metrics), ``flights.csv`` (every
 flight), ``table1_initial.{md,csv}``, ``table2_wind.{md,csv}``, ``breaking_speeds.{md,csv}``,
-``runtime.{md,csv}``, PNG figures and ``report.md``. All of it is built in a temporary
+PNG figures and ``report.md``. All of it is built in a temporary
 folder and renamed when complete.
 """
 
@@ -20,7 +20,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from impc.control.mpc import MPCConfig
 from impc.dynamics.vehicle import VehicleParams
 from impc.errors import ConfigError, ImpcError
-from impc.evaluation.grid import Cell, fly_cells, step_runtime_ms
+from impc.evaluation.grid import Cell, fly_cells
 from impc.evaluation.sweep import breaking_speeds, sweep_cells
 from impc.evaluation.variants import Variant, load, model_dir
 from impc.io.atomic import atomic_dir
@@ -120,7 +120,6 @@ def run(
     n_ctrl = sum(round(c.scenario.duration_s * sim.control_rate_hz) for c in cells)
     frames: list[pl.DataFrame] = []
     kept: dict[str, dict[tuple[str, float], SimResult]] = {}
-    runtime = []
     for vi, fl in enumerate(flyables):
 
         def tick(k: int, vi: int = vi, name: str = fl.variant.value) -> None:
@@ -132,10 +131,6 @@ def run(
                              progress=tick)  # fmt: skip
         frames.append(df)
         kept[fl.variant.value] = keep
-        ctrl_ms, est_ms = step_runtime_ms(fl, cells[0].scenario, truth, sim, cfg.seed)
-        runtime.append({"variant": fl.variant.value, "controller_ms": ctrl_ms,
-                        "estimator_ms": est_ms, "step_ms": ctrl_ms + est_ms,
-                        "sustained_rate_hz": 1e3 / (ctrl_ms + est_ms)})  # fmt: skip
     flights = pl.concat(frames)
     if flights.is_empty():
         raise ImpcError("eval: the flight set is empty")
@@ -146,9 +141,8 @@ def run(
     t2 = table2(agg, names, speeds)
     br = breaking_speeds(flights)
     t3 = table3(_learned_reports(paths.models_dir, names))
-    rt = pl.DataFrame(runtime)
     check = claims(agg) if {"impc", "imu_mpc"} <= set(names) else pl.DataFrame()
-    metrics = _metrics(agg, br, rt)
+    metrics = _metrics(agg, br)
     if not check.is_empty():
         worse = [r["cell"] for r in check.to_dicts() if "NO" in r.values()]
         metrics["claim_impc_no_worse_than_imu_mpc"] = {"cells": check.height, "worse_in": worse}
@@ -159,12 +153,11 @@ def run(
         write_table(br, out / "breaking_speeds")
         if not t3.is_empty():
             write_table(t3, out / "table3_learned")
-        write_table(rt, out / "runtime")
         if not check.is_empty():
             write_table(check, out / "claim_impc_vs_imu_mpc")
         figures = write_figures(kept, paths.models_dir, out)
         (out / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True) + "\n")
-        text = _report(t1, t2, br, rt, check, figures, cfg) + (
+        text = _report(t1, t2, br, check, figures, cfg) + (
             "\n## Table 3: learned mass and inertia (all training flights)\n\n"
             "Per initial attitude (the paper's layout): `python benchmarks/train_table3.py`.\n\n"
             + to_markdown(t3)
@@ -184,7 +177,7 @@ def _learned_reports(models_dir: Path, variants: list[str]) -> dict[str, dict[st
     return out
 
 
-def _metrics(agg: pl.DataFrame, br: pl.DataFrame, rt: pl.DataFrame) -> dict[str, Any]:
+def _metrics(agg: pl.DataFrame, br: pl.DataFrame) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for r in agg.to_dicts():
         cell = out.setdefault(r["variant"], {}).setdefault(f"{r['kind']}_{r['level']:g}", {})
@@ -195,8 +188,6 @@ def _metrics(agg: pl.DataFrame, br: pl.DataFrame, rt: pl.DataFrame) -> dict[str,
         out.setdefault(r["variant"], {})[f"breaking_speed_{r['kind']}_m_s"] = (
             None if r["breaking_speed_m_s"] != r["breaking_speed_m_s"] else r["breaking_speed_m_s"]
         )
-    for r in rt.to_dicts():
-        out.setdefault(r["variant"], {})["step_runtime_ms"] = r["step_ms"]
     return out
 
 
@@ -217,7 +208,6 @@ def _report(
     t1: pl.DataFrame,
     t2: pl.DataFrame,
     br: pl.DataFrame,
-    rt: pl.DataFrame,
     check: pl.DataFrame,
     figures: list[tuple[str, str]],
     cfg: EvalConfig,
@@ -234,7 +224,11 @@ def _report(
         "## Wind sweep: speed at which each variant loses control\n",
         f"Paper: iMPC impulse {paper.BREAKING_SPEED_M_S['impulse']['impc']:g} m/s, step "
         f"{paper.BREAKING_SPEED_M_S['step']['impc']:g} m/s; PPO 15 m/s.\n", to_markdown(br),
-        "## Runtime per 50 Hz control step (B = 1)\n", to_markdown(rt),
+        "## Runtime per 50 Hz control step\n",
+        "Wall-clock figures stay out of this report (same params, same bytes): "
+        "`python benchmarks/eval_runtime_bench.py` measures each variant's controller and "
+        "estimator time per step and the rate it sustains; results in "
+        "`benchmarks/RESULTS.md`.\n",
         "## Figures\n",
     ]  # fmt: skip
     parts += [f"### {title}\n\n![{title}]({name})\n" for title, name in figures]
