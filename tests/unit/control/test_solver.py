@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import tracemalloc
+from typing import Literal
 
 import pytest
 import torch
@@ -51,9 +52,12 @@ def test_box_qp_kkt() -> None:
     assert int((r.side != 0).sum()) > 10
 
 
-def test_batch_equals_single_solves(truth: tuple[torch.Tensor, torch.Tensor]) -> None:
+@pytest.mark.parametrize("backend", ["numba", "torch"])
+def test_batch_equals_single_solves(
+    truth: tuple[torch.Tensor, torch.Tensor], backend: Literal["numba", "torch"]
+) -> None:
     _mass, J = truth
-    cfg = MPCConfig(warm_start=False, solver=ILQRConfig(tol_step=1e-8))
+    cfg = MPCConfig(warm_start=False, solver=ILQRConfig(tol_step=1e-8), backend=backend)
     mpc = MPC(VehicleParams(), cfg)
     x0 = torch.cat([tilted(d) for d in (5.0, 12.0, 20.0)])
     masses = torch.tensor([1.2, 1.5, 1.8], dtype=F64)
