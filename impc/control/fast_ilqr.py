@@ -16,13 +16,12 @@ whose Q_vv + λI is not positive definite aborts the backward pass (``ok`` False
 rejected, no QP warm start next time) where torch continues with an invalid factor.
 ``iterations`` is the largest over the batch, as in torch.
 
-Only the solve phase lives here; gradients stay in torch (:class:`FastImplicitMPC` runs the
-implicit adjoint of :mod:`impc.control.gradients` on this solve's result).
+Only the solve phase lives here; gradients stay in torch (``ImplicitMPC`` takes
+:func:`numba_solve` as its solver and runs the implicit adjoint of
+:mod:`impc.control.gradients` on this solve's result).
 """
 
 from __future__ import annotations
-
-from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -33,7 +32,6 @@ from torch import Tensor
 from impc.control.box_qp import _STEPS as QP_STEPS
 from impc.control.fast_model import step, step_jacobians
 from impc.control.fast_riccati import SCRATCH_SIZE, backward, nanmax
-from impc.control.gradients import ImplicitMPC
 from impc.control.ilqr import _ALPHAS_FALLBACK, ILQRConfig, SolveResult
 from impc.control.problem import OCPData, OCPStatic, Problem, build_problem
 
@@ -299,29 +297,11 @@ _ALPHAS = np.array((1.0, *_ALPHAS_FALLBACK), dtype=np.float64)
 _QP_STEPS = np.array(QP_STEPS, dtype=np.float64)
 
 
-class FastImplicitMPC(ImplicitMPC):
-    """:class:`~impc.control.gradients.ImplicitMPC` with the numba solve in its forward.
-
-    The backward (the implicit adjoint, in torch) is inherited unchanged: it needs only the
-    converged trajectory, the clamped set and the problem data saved here.
-    """
-
-    @staticmethod
-    def forward(
-        ctx: Any,
-        static: OCPStatic,
-        config: ILQRConfig,
-        exact_hessian: bool,
-        info: dict[str, Any],
-        v_init: Tensor,
-        *fields: Tensor,
-    ) -> tuple[Tensor, Tensor]:
-        data = OCPData(*fields)
-        res = solve(compact_problem(data, static), v_init, config)
-        info["result"] = res
-        ctx.static, ctx.exact_hessian = static, exact_hessian
-        ctx.save_for_backward(res.x, res.v, res.side, *fields)
-        return res.x, res.v
+def numba_solve(
+    data: OCPData, static: OCPStatic, v_init: Tensor, config: ILQRConfig
+) -> SolveResult:
+    """The numba solve of one batch of problems (same signature as ``torch_solve``)."""
+    return solve(compact_problem(data, static), v_init, config)
 
 
-__all__ = ["FastImplicitMPC", "compact_problem", "solve"]
+__all__ = ["compact_problem", "numba_solve", "solve"]

@@ -25,6 +25,7 @@ independent of the iteration count.
 from __future__ import annotations
 
 import enum
+from collections.abc import Callable
 from typing import Any
 
 import torch
@@ -160,12 +161,21 @@ def _step_jac(prob: Any, x: Tensor, v: Tensor) -> tuple[Tensor, Tensor, Tensor]:
     return result
 
 
+def torch_solve(
+    data: OCPData, static: OCPStatic, v_init: Tensor, config: ILQRConfig
+) -> SolveResult:
+    """The torch iLQR solve of one batch of problems (the reference backend)."""
+    return solve(build_problem(data, static), v_init, config)
+
+
 class ImplicitMPC(torch.autograd.Function):
-    """Solve without a graph; differentiate by :func:`implicit_vjp` in the backward."""
+    """Solve without a graph (with ``solver``: torch or numba backend); differentiate by
+    :func:`implicit_vjp` in the backward, which needs only the converged solution."""
 
     @staticmethod
     def forward(
         ctx: Any,
+        solver: Callable[[OCPData, OCPStatic, Tensor, ILQRConfig], SolveResult],
         static: OCPStatic,
         config: ILQRConfig,
         exact_hessian: bool,
@@ -174,7 +184,7 @@ class ImplicitMPC(torch.autograd.Function):
         *fields: Tensor,
     ) -> tuple[Tensor, Tensor]:
         data = OCPData(*fields)
-        res: SolveResult = solve(build_problem(data, static), v_init, config)
+        res = solver(data, static, v_init, config)
         info["result"] = res
         ctx.static, ctx.exact_hessian = static, exact_hessian
         ctx.save_for_backward(res.x, res.v, res.side, *fields)
@@ -183,11 +193,11 @@ class ImplicitMPC(torch.autograd.Function):
     @staticmethod
     def backward(ctx: Any, grad_x: Tensor, grad_v: Tensor) -> tuple[Tensor | None, ...]:
         x, v, side, *fields = ctx.saved_tensors
-        needs = tuple(ctx.needs_input_grad[5:])
+        needs = tuple(ctx.needs_input_grad[6:])
         grads = implicit_vjp(
             OCPData(*fields), ctx.static, x, v, side, grad_x, grad_v, ctx.exact_hessian, needs
         )
-        return (None, None, None, None, None, *grads)
+        return (None, None, None, None, None, None, *grads)
 
 
-__all__ = ["GradMode", "ImplicitMPC", "dynamics_curvature", "implicit_vjp"]
+__all__ = ["GradMode", "ImplicitMPC", "dynamics_curvature", "implicit_vjp", "torch_solve"]

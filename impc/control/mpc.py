@@ -24,9 +24,8 @@ import torch
 from torch import Tensor, nn
 
 from impc.control.cost import MU_DIM, CostWeights
-from impc.control.fast_ilqr import FastImplicitMPC, compact_problem
-from impc.control.fast_ilqr import solve as fast_solve
-from impc.control.gradients import GradMode, ImplicitMPC
+from impc.control.fast_ilqr import numba_solve
+from impc.control.gradients import GradMode, ImplicitMPC, torch_solve
 from impc.control.ilqr import ILQRConfig, SolveResult, gn_step, solve
 from impc.control.problem import OCPData, OCPStatic, build_problem, rollout, to_wrench
 from impc.dynamics.mixer import mixer_matrix
@@ -330,19 +329,15 @@ class MPC(nn.Module):
         cfg = self.config
         mode = cfg.grad_mode
         needs_grad = torch.is_grad_enabled() and any(t.requires_grad for t in data)
-        fast = self._use_numba(v_init, needs_grad)
+        solver = numba_solve if self._use_numba(v_init, needs_grad) else torch_solve
         if not needs_grad:
             with torch.no_grad():
-                if fast:
-                    res = fast_solve(compact_problem(data, static), v_init, cfg.solver)
-                else:
-                    res = solve(build_problem(data, static), v_init, cfg.solver)
+                res = solver(data, static, v_init, cfg.solver)
             return res.x, res.v, res
         if mode is GradMode.IMPLICIT:
             info: dict[str, Any] = {}
-            fn = FastImplicitMPC if fast else ImplicitMPC
-            x, v = fn.apply(  # type: ignore[no-untyped-call]
-                static, cfg.solver, cfg.exact_hessian, info, v_init, *data
+            x, v = ImplicitMPC.apply(  # type: ignore[no-untyped-call]
+                solver, static, cfg.solver, cfg.exact_hessian, info, v_init, *data
             )
             return x, v, info["result"]
         with torch.no_grad():
