@@ -1,7 +1,8 @@
 """Benchmark: impc MPC (numba and torch backends) vs PyPose and locuslab mpc.pytorch.
 
 Same problem everywhere: 12-state quadrotor, N = 20, dt = 0.02 s, RK4, rotor-thrust box,
-default weights, 20° start on all Euler angles, float64, one thread.
+default weights, 20° start on all Euler angles, float64, one torch thread (the numba solve
+uses numba's threads, one per core by default, for B >= ``PARALLEL_MIN_BATCH``).
 
 * impc: forward cold (no warm start, median of 5), forward warm (median over a closed loop
   of ``--steps`` steps, warm-started from the shifted previous solution; B = 512 uses
@@ -29,11 +30,13 @@ import warnings
 from collections.abc import Callable
 from typing import Any
 
+import numba
 import torch
 from torch import Tensor, nn
 
 from impc.control import MPC, MPCConfig
 from impc.control.cost import CostWeights
+from impc.control.fast_ilqr import PARALLEL_MIN_BATCH
 from impc.control.model import make_rigid_body, step, step_jacobians
 from impc.dynamics.mixer import mixer_matrix
 from impc.dynamics.quadrotor import rk4_step
@@ -188,6 +191,8 @@ def main() -> None:
     ap.add_argument("--steps-512", type=int, default=30, help="closed-loop steps at B = 512")
     ap.add_argument("--pypose-reps", type=int, default=2)
     ap.add_argument("--quick", action="store_true", help="few steps, no baselines")
+    ap.add_argument("--ours-only", action="store_true", help="no PyPose / mpc.pytorch rows")
+    ap.add_argument("--backends", default="auto,torch", help="impc backends, comma-separated")
     args = ap.parse_args()
     torch.set_num_threads(1)
     warnings.filterwarnings("ignore")  # mpc.pytorch's deprecated-torch-API warnings
@@ -197,16 +202,17 @@ def main() -> None:
     print(f"# impc MPC benchmark, {datetime.datetime.now().isoformat(timespec='seconds')}")
     print(f"# {platform.node()}, {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} cpus, load {os.getloadavg()[0]:.2f}, torch {torch.__version__}, "
-          f"threads {torch.get_num_threads()}, float64")  # fmt: skip
+          f"torch threads {torch.get_num_threads()}, numba threads {numba.get_num_threads()} "
+          f"(solves of B >= {PARALLEL_MIN_BATCH} use them), float64")  # fmt: skip
     print(f"# warm = median over a closed loop of {steps[1]} steps (B = 512: {steps[512]})")
     rows: dict[tuple[str, int], dict[str, float]] = {}
-    for backend in ("auto", "torch"):
+    for backend in args.backends.split(","):
         for B in (1, 32, 512):
             rows[backend, B] = bench_ours(B, backend, steps[B], 5 if B < 512 else 3)
     pp_r: dict[str, float] | None = None
     notes: list[str] = []
     lk: dict[int, dict[str, float]] = {}
-    if not args.quick:
+    if not (args.quick or args.ours_only):
         try:
             pp_r = bench_pypose(args.pypose_reps)
         except ImportError as exc:
@@ -237,7 +243,7 @@ def main() -> None:
     for B, r in lk.items():
         print(f"locuslab B={B}: max |Δf₀| vs ours {r['err']:.1e} N (same problem, eps 1e-4)")
     if pp_r is not None:
-        a = rows["auto", 1]
+        a = rows.get(("auto", 1), next(iter(rows.values())))
         print(f"B=1 backward: PyPose {pp_r['bwd']:.0f} ms vs ours {a['bwd']:.2f} ms "
               f"({pp_r['bwd'] / a['bwd']:.0f}x)")  # fmt: skip
     for n in notes:

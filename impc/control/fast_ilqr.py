@@ -5,9 +5,10 @@ The same algorithm step for step: RK4 model and analytic Jacobians
 box QP of :mod:`impc.control.box_qp` (same warm start, tolerances, step lengths and clamped-set
 rule), feedback on the free set, Levenberg–Marquardt λ schedule, line search α = 1 then the
 fallback list with the same Armijo test, the per-problem convergence test and iteration cap.
-The torch solver spends its time in per-op overhead at small batch; here the kernel loops
-over the problems of the batch, each solved independently with scratch allocated once, so a
-problem solved in a batch equals it solved alone, bit for bit.
+The torch solver spends its time in per-op overhead at small batch; here each problem is
+solved independently with scratch of its own — on numba's threads (``prange``) for batches
+of ``PARALLEL_MIN_BATCH`` or more, one after the other below — so a problem solved in a
+batch equals it solved alone, bit for bit, on any thread.
 
 Differences from the torch solver, all outside converged operation: ``side`` of a problem
 is the clamped set of its own last backward pass (the torch batch keeps re-running the
@@ -26,12 +27,12 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 import torch
-from numba import njit
+from numba import njit, prange
 from torch import Tensor
 
 from impc.control.box_qp import _STEPS as QP_STEPS
-from impc.control.fast_model import step, step_jacobians
-from impc.control.fast_riccati import SCRATCH_SIZE, backward, nanmax
+from impc.control.fast_model import JAC_ROWS, step, step_jacobians
+from impc.control.fast_riccati import WORK_ROWS, backward, nanmax
 from impc.control.ilqr import _ALPHAS_FALLBACK, ILQRConfig, SolveResult
 from impc.control.problem import OCPData, OCPStatic, Problem, build_problem
 
@@ -39,6 +40,9 @@ F64 = npt.NDArray[np.float64]
 I8 = npt.NDArray[np.int8]
 NX, NU, NV = 12, 4, 16
 Body = tuple[float, F64, F64, float, float]  # (1/m, J, J⁻¹, g, dt)
+# Smallest batch solved on several threads: below it, waking the threads (tens of µs,
+# far more on a loaded machine) costs more than the solve (~0.25 ms per problem).
+PARALLEL_MIN_BATCH = 8
 
 
 @njit(cache=True, error_model="numpy")
@@ -151,14 +155,15 @@ def _solve_one(
     kw = np.zeros((N, NU))
     xa = np.empty((N + 1, NX))
     va = np.empty((N, NU))
-    buf = np.empty(SCRATCH_SIZE)
-    jw = np.empty((5, NX, NV))
+    buf = np.empty((WORK_ROWS, NV))
+    jw = np.empty((JAC_ROWS, NV))
     sw = np.empty((5, NX))
     u = np.empty(NU)
     free = np.ones(NU, dtype=np.bool_)
     dd = np.empty(NV)
     Fxu = np.empty((NX, NV))
     box = (mix, lower, upper)
+    side[:, :] = 0
     for t in range(N):
         for i in range(NU):
             va[t, i] = min(max(v_init[t, i], lower[i]), upper[i])
@@ -205,34 +210,69 @@ def _solve_one(
 
 
 @njit(cache=True, error_model="numpy")
-def _solve_batch(
+def _solve_problem(
+    b: int, x_init: F64, C: F64, c: F64, nu_ref: F64, C_N: F64, c_N: F64, x_ref_N: F64,
+    mix: F64, lower: F64, upper: F64, inv_mass: F64, J: F64, Jinv: F64, g: float, h: float,
+    v_init: F64, settings: F64, alphas: F64, qp_steps: F64,
+    x_out: F64, v_out: F64, side_out: I8, cost_out: F64,
+    conv_out: npt.NDArray[np.bool_], it_out: npt.NDArray[np.int64],
+) -> None:  # fmt: skip
+    """Solve problem ``b`` of the batch into its rows of the outputs (all batch-major)."""
+    bs = 1 if C.shape[0] > 1 else 0
+    cost, conv, it = _solve_one(
+        x_init[b], C[b * bs], c[b], nu_ref[b], C_N[b], c_N[b], x_ref_N[b], mix, lower[b],
+        upper[b], (inv_mass[b], J[b], Jinv[b], g, h), v_init[b], settings, alphas, qp_steps,
+        x_out[b], v_out[b], side_out[b],
+    )  # fmt: skip
+    cost_out[b], conv_out[b], it_out[b] = cost, conv, it
+
+
+@njit(cache=True, error_model="numpy")
+def _solve_serial(
     x_init: F64, C: F64, c: F64, nu_ref: F64, C_N: F64, c_N: F64, x_ref_N: F64, mix: F64,
     lower: F64, upper: F64, inv_mass: F64, J: F64, Jinv: F64, g: float, h: float,
     v_init: F64, settings: F64, alphas: F64, qp_steps: F64,
     x_out: F64, v_out: F64, side_out: I8, cost_out: F64,
     conv_out: npt.NDArray[np.bool_], it_out: npt.NDArray[np.int64],
 ) -> None:  # fmt: skip
-    """Solve every problem of the batch (inputs batch-major, outputs time-major)."""
-    Bn, N = x_init.shape[0], nu_ref.shape[1]
-    bs = 1 if C.shape[0] > 1 else 0
-    x = np.empty((N + 1, NX))
-    v = np.empty((N, NU))
-    side = np.zeros((N, NU), dtype=np.int8)
-    for b in range(Bn):
-        cost, conv, it = _solve_one(
-            x_init[b], C[b * bs], c[b], nu_ref[b], C_N[b], c_N[b], x_ref_N[b], mix, lower[b],
-            upper[b], (inv_mass[b], J[b], Jinv[b], g, h), v_init[b], settings, alphas, qp_steps,
-            x, v, side,
+    """Solve every problem of the batch, one after the other (small batches)."""
+    for b in range(x_init.shape[0]):
+        _solve_problem(
+            b, x_init, C, c, nu_ref, C_N, c_N, x_ref_N, mix, lower, upper, inv_mass, J, Jinv,
+            g, h, v_init, settings, alphas, qp_steps, x_out, v_out, side_out, cost_out,
+            conv_out, it_out,
         )  # fmt: skip
-        x_out[:, b, :] = x
-        v_out[:, b, :] = v
-        side_out[:, b, :] = side
-        cost_out[b], conv_out[b], it_out[b] = cost, conv, it
+
+
+@njit(cache=True, error_model="numpy", parallel=True)
+def _solve_parallel(
+    x_init: F64, C: F64, c: F64, nu_ref: F64, C_N: F64, c_N: F64, x_ref_N: F64, mix: F64,
+    lower: F64, upper: F64, inv_mass: F64, J: F64, Jinv: F64, g: float, h: float,
+    v_init: F64, settings: F64, alphas: F64, qp_steps: F64,
+    x_out: F64, v_out: F64, side_out: I8, cost_out: F64,
+    conv_out: npt.NDArray[np.bool_], it_out: npt.NDArray[np.int64],
+) -> None:  # fmt: skip
+    """:func:`_solve_serial` with the problems spread over numba's threads.
+
+    Each thread solves whole problems with scratch of its own (:func:`_solve_one`
+    allocates it), so a problem's arithmetic is the same on any thread, in any batch.
+    """
+    for b in prange(x_init.shape[0]):
+        _solve_problem(
+            b, x_init, C, c, nu_ref, C_N, c_N, x_ref_N, mix, lower, upper, inv_mass, J, Jinv,
+            g, h, v_init, settings, alphas, qp_steps, x_out, v_out, side_out, cost_out,
+            conv_out, it_out,
+        )  # fmt: skip
 
 
 def _np(t: Tensor) -> F64:
     out: F64 = t.detach().contiguous().numpy()
     return out
+
+
+def _time_major(a: npt.NDArray[np.generic]) -> Tensor:
+    """(B, T, n) kernel output as the (T, B, n) contiguous tensor the torch solver returns."""
+    return torch.from_numpy(a).transpose(0, 1).contiguous()
 
 
 def compact_problem(data: OCPData, static: OCPStatic) -> Problem:
@@ -273,13 +313,14 @@ def solve(problem: Problem, v_init: Tensor, config: ILQRConfig) -> SolveResult:
          config.reg_max, config.reg_factor, config.armijo],
         dtype=np.float64,
     )  # fmt: skip
-    x = np.empty((N + 1, Bn, NX))
-    v = np.empty((N, Bn, NU))
-    side = np.empty((N, Bn, NU), dtype=np.int8)
+    x = np.empty((Bn, N + 1, NX))
+    v = np.empty((Bn, N, NU))
+    side = np.empty((Bn, N, NU), dtype=np.int8)
     cost = np.empty(Bn)
     conv = np.empty(Bn, dtype=np.bool_)
     its = np.empty(Bn, dtype=np.int64)
-    _solve_batch(
+    kernel = _solve_parallel if Bn >= PARALLEL_MIN_BATCH else _solve_serial
+    kernel(
         _np(problem.x_init), _np(problem.C.transpose(0, 1)), _np(problem.c.transpose(0, 1)),
         _np(problem.nu_ref.transpose(0, 1)), _np(problem.C_N), _np(problem.c_N),
         _np(problem.x_ref_N), _np(problem.mix), _np(problem.lower), _np(problem.upper),
@@ -288,8 +329,8 @@ def solve(problem: Problem, v_init: Tensor, config: ILQRConfig) -> SolveResult:
         x, v, side, cost, conv, its,
     )  # fmt: skip
     return SolveResult(
-        torch.from_numpy(x), torch.from_numpy(v), torch.from_numpy(cost),
-        torch.from_numpy(conv), int(its.max()) if Bn else 0, torch.from_numpy(side), [],
+        _time_major(x), _time_major(v), torch.from_numpy(cost), torch.from_numpy(conv),
+        int(its.max()) if Bn else 0, _time_major(side), [],
     )  # fmt: skip
 
 

@@ -10,7 +10,7 @@ step Jacobians by the chain rule through the four stages,
 
 The continuous Jacobian :math:`A = \partial f/\partial x` has 36 non-zeros in four blocks
 (position rows: identity on v; Euler rows: columns Θ_{φ,θ} and ω; velocity rows: columns Θ;
-rate rows: columns ω), which :func:`_a_times` exploits; ``B`` has the thrust column
+rate rows: columns ω), which :func:`_a_times_m` exploits; ``B`` has the thrust column
 :math:`z_B/m` and :math:`J^{-1}`. Everything works on one problem; the solver loops over the
 batch.
 """
@@ -26,6 +26,7 @@ from numba import njit
 F64 = npt.NDArray[np.float64]
 NX = 12
 NU = 4
+NV = 16
 
 
 @njit(cache=True, error_model="numpy")
@@ -78,50 +79,59 @@ def step(
         out[i] = x[i] + (h / 6.0) * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
 
 
-@njit(cache=True, error_model="numpy")
-def _blocks(
-    x: F64, u: F64, inv_mass: float, J: F64, Jinv: F64, g: float, f: F64, E: F64, P: F64,
-    W: F64, bz: F64,
-) -> None:  # fmt: skip
-    """``f(x, u)`` (12,) and the non-zero blocks of ∂f/∂x and ∂f/∂u at (x, u).
+# Jacobian workspace rows (16 columns): D_s, M, Σ D_s (12 rows each), then the blocks of
+# ∂f/∂x (E: 3 × 5, P: 3 × 3, W: 3 × 3), z_B/m, the stage derivative and the stage state.
+_D, _M, _ACC, _E, _P, _W, _BZ, _K, _XS = 0, 12, 24, 36, 39, 42, 45, 46, 47
+JAC_ROWS = 48
+# Columns of D_s = [d_s x | d_s u] that are not constant: position columns are zero (f does
+# not depend on position) and a velocity column is the unit vector of its position row.
+_LIVE = (3, 4, 5, 9, 10, 11, 12, 13, 14, 15)
 
-    ``E`` (3, 5): Euler rows on columns (φ, θ, p, q, r); ``P`` (3, 3): velocity rows on
-    Θ; ``W`` (3, 3): rate rows on ω; ``bz`` (3,): thrust column z_B/m. ``f`` is what
-    :func:`derivative` writes (same expressions, the trigonometry shared).
+
+@njit(cache=True, error_model="numpy")
+def _blocks(u: F64, inv_mass: float, J: F64, Jinv: F64, g: float, w: F64) -> None:
+    """``f(x, u)`` and the non-zero blocks of ∂f/∂x and ∂f/∂u at (x, u), x = row ``_XS``.
+
+    Writes rows of ``w``: ``_E`` (3 × 5) Euler rows on columns (φ, θ, p, q, r); ``_P``
+    (3 × 3) velocity rows on Θ; ``_W`` (3 × 3) rate rows on ω; ``_BZ`` the thrust column
+    z_B/m; ``_K`` f, the same expressions as :func:`derivative` (trigonometry shared).
     """
-    cf, ct, cp = math.cos(x[3]), math.cos(x[4]), math.cos(x[5])
-    sf, st, sp = math.sin(x[3]), math.sin(x[4]), math.sin(x[5])
-    p, q, r = x[9], x[10], x[11]
+    x = _XS
+    cf, ct, cp = math.cos(w[x, 3]), math.cos(w[x, 4]), math.cos(w[x, 5])
+    sf, st, sp = math.sin(w[x, 3]), math.sin(w[x, 4]), math.sin(w[x, 5])
+    p, q, r = w[x, 9], w[x, 10], w[x, 11]
     inv_ct = 1.0 / ct
     tt = st * inv_ct
     sec2 = inv_ct * inv_ct
     a = sf * q + cf * r
     da = cf * q - sf * r
-    E[0, 0], E[0, 1], E[0, 2], E[0, 3], E[0, 4] = da * tt, a * sec2, 1.0, sf * tt, cf * tt
-    E[1, 0], E[1, 1], E[1, 2], E[1, 3], E[1, 4] = -a, 0.0, 0.0, cf, -sf
-    E[2, 0], E[2, 1], E[2, 2] = da * inv_ct, a * st * sec2, 0.0
-    E[2, 3], E[2, 4] = sf * inv_ct, cf * inv_ct
+    E, P = _E, _P
+    w[E, 0], w[E, 1], w[E, 2], w[E, 3], w[E, 4] = da * tt, a * sec2, 1.0, sf * tt, cf * tt
+    w[E + 1, 0], w[E + 1, 1], w[E + 1, 2], w[E + 1, 3], w[E + 1, 4] = -a, 0.0, 0.0, cf, -sf
+    w[E + 2, 0], w[E + 2, 1], w[E + 2, 2] = da * inv_ct, a * st * sec2, 0.0
+    w[E + 2, 3], w[E + 2, 4] = sf * inv_ct, cf * inv_ct
     a_t = u[0] * inv_mass
     stcf = st * cf
-    P[0, 0] = a_t * (-cp * st * sf + sp * cf)
-    P[1, 0] = a_t * (-sp * st * sf - cp * cf)
-    P[2, 0] = a_t * (-ct * sf)
-    P[0, 1] = a_t * (cp * ct * cf)
-    P[1, 1] = a_t * (sp * ct * cf)
-    P[2, 1] = a_t * (-st * cf)
-    P[0, 2] = a_t * (-sp * stcf + cp * sf)
-    P[1, 2] = a_t * (cp * stcf + sp * sf)
-    P[2, 2] = 0.0
-    bz[0] = (cp * stcf + sp * sf) * inv_mass
-    bz[1] = (sp * stcf - cp * sf) * inv_mass
-    bz[2] = (ct * cf) * inv_mass
-    f[0], f[1], f[2] = x[6], x[7], x[8]
-    f[3] = p + a * st * inv_ct
-    f[4] = cf * q - sf * r
-    f[5] = a * inv_ct
-    f[6] = a_t * (cp * stcf + sp * sf)
-    f[7] = a_t * (sp * stcf - cp * sf)
-    f[8] = a_t * (ct * cf) - g
+    w[P, 0] = a_t * (-cp * st * sf + sp * cf)
+    w[P + 1, 0] = a_t * (-sp * st * sf - cp * cf)
+    w[P + 2, 0] = a_t * (-ct * sf)
+    w[P, 1] = a_t * (cp * ct * cf)
+    w[P + 1, 1] = a_t * (sp * ct * cf)
+    w[P + 2, 1] = a_t * (-st * cf)
+    w[P, 2] = a_t * (-sp * stcf + cp * sf)
+    w[P + 1, 2] = a_t * (cp * stcf + sp * sf)
+    w[P + 2, 2] = 0.0
+    w[_BZ, 0] = (cp * stcf + sp * sf) * inv_mass
+    w[_BZ, 1] = (sp * stcf - cp * sf) * inv_mass
+    w[_BZ, 2] = (ct * cf) * inv_mass
+    f = _K
+    w[f, 0], w[f, 1], w[f, 2] = w[x, 6], w[x, 7], w[x, 8]
+    w[f, 3] = p + a * st * inv_ct
+    w[f, 4] = cf * q - sf * r
+    w[f, 5] = a * inv_ct
+    w[f, 6] = a_t * (cp * stcf + sp * sf)
+    w[f, 7] = a_t * (sp * stcf - cp * sf)
+    w[f, 8] = a_t * (ct * cf) - g
     jw0 = J[0, 0] * p + J[0, 1] * q + J[0, 2] * r
     jw1 = J[1, 0] * p + J[1, 1] * q + J[1, 2] * r
     jw2 = J[2, 0] * p + J[2, 1] * q + J[2, 2] * r
@@ -137,48 +147,43 @@ def _blocks(
         else:
             s0, s1 = s0 + jw1, s1 - jw0
         for i in range(3):
-            W[i, j] = Jinv[i, 0] * s0 + Jinv[i, 1] * s1 + Jinv[i, 2] * s2
+            w[_W + i, j] = Jinv[i, 0] * s0 + Jinv[i, 1] * s1 + Jinv[i, 2] * s2
     m0 = u[1] - (q * jw2 - r * jw1)
     m1 = u[2] - (r * jw0 - p * jw2)
     m2 = u[3] - (p * jw1 - q * jw0)
     for i in range(3):
-        f[9 + i] = Jinv[i, 0] * m0 + Jinv[i, 1] * m1 + Jinv[i, 2] * m2
+        w[f, 9 + i] = Jinv[i, 0] * m0 + Jinv[i, 1] * m1 + Jinv[i, 2] * m2
 
 
 @njit(cache=True, error_model="numpy")
-def _a_times(E: F64, P: F64, W: F64, M: F64, out: F64) -> None:
-    """``out = A M`` for M (12, n), using the block sparsity of A = ∂f/∂x."""
-    for j in range(M.shape[1]):
+def _a_times_m(w: F64) -> None:
+    """``D = A M`` on the live columns, A = ∂f/∂x from its blocks, M = rows ``_M``.
+
+    Rows 0–2 of M are never read (A has no position columns).
+    """
+    E, P, W, M, D = _E, _P, _W, _M, _D
+    for j in _LIVE:
+        m3, m4, m5 = w[M + 3, j], w[M + 4, j], w[M + 5, j]
+        m9, m10, m11 = w[M + 9, j], w[M + 10, j], w[M + 11, j]
         for i in range(3):
-            out[i, j] = M[6 + i, j]
-            out[3 + i, j] = (
-                E[i, 0] * M[3, j] + E[i, 1] * M[4, j]
-                + E[i, 2] * M[9, j] + E[i, 3] * M[10, j] + E[i, 4] * M[11, j]
+            w[D + i, j] = w[M + 6 + i, j]
+            w[D + 3 + i, j] = (
+                w[E + i, 0] * m3 + w[E + i, 1] * m4
+                + w[E + i, 2] * m9 + w[E + i, 3] * m10 + w[E + i, 4] * m11
             )  # fmt: skip
-            out[6 + i, j] = P[i, 0] * M[3, j] + P[i, 1] * M[4, j] + P[i, 2] * M[5, j]
-            out[9 + i, j] = W[i, 0] * M[9, j] + W[i, 1] * M[10, j] + W[i, 2] * M[11, j]
-
-
-@njit(cache=True, error_model="numpy")
-def _dense_ab(E: F64, P: F64, W: F64, bz: F64, Jinv: F64, out: F64) -> None:
-    """``out = [A | B]`` (12, 16) from the blocks."""
-    out[:, :] = 0.0
-    for i in range(3):
-        out[i, 6 + i] = 1.0
-        out[3 + i, 3], out[3 + i, 4] = E[i, 0], E[i, 1]
-        for j in range(3):
-            out[3 + i, 9 + j] = E[i, 2 + j]
-            out[6 + i, 3 + j] = P[i, j]
-            out[9 + i, 9 + j] = W[i, j]
-            out[9 + i, 13 + j] = Jinv[i, j]
-        out[6 + i, 12] = bz[i]
+            w[D + 6 + i, j] = w[P + i, 0] * m3 + w[P + i, 1] * m4 + w[P + i, 2] * m5
+            w[D + 9 + i, j] = w[W + i, 0] * m9 + w[W + i, 1] * m10 + w[W + i, 2] * m11
 
 
 @njit(cache=True, error_model="numpy")
 def step_jacobians(
-    x: F64, u: F64, inv_mass: float, J: F64, Jinv: F64, g: float, h: float, Fxu: F64, work: F64
+    x: F64, u: F64, inv_mass: float, J: F64, Jinv: F64, g: float, h: float, Fxu: F64, w: F64
 ) -> None:
     """Write ``Fxu = [F_x | F_u]`` (12, 16), the RK4 step Jacobians at (x, u).
+
+    Only the live columns of the stage Jacobians ``D_s`` are propagated; the constant
+    ones give ``F_x``'s position columns (identity) and velocity columns (identity plus
+    ``h`` on the position row) exactly as the dense recursion does.
 
     Args:
         x: (12,) state.
@@ -189,44 +194,56 @@ def step_jacobians(
         g: gravity, m/s².
         h: step, s.
         Fxu: (12, 16) output.
-        work: (5, 12, 16) scratch.
+        w: (JAC_ROWS, 16) scratch.
     """
-    D, M, acc = work[0], work[1], work[2]  # D_s = [d_s x | d_s u], M = [I|0] + c D, Σ D
-    k, xs = work[3, 0, :NX], work[3, 1, :NX]  # stage derivative k_s and stage state
-    blk = work[4]
-    E, P, W, bz = blk[0:3, 0:5], blk[3:6, 0:3], blk[6:9, 0:3], blk[9, 0:3]
+    D, M, ACC, XS = _D, _M, _ACC, _XS
     for i in range(NX):
-        xs[i] = x[i]
+        w[XS, i] = x[i]
     c_prev = 0.0
     for s in range(4):
-        _blocks(xs, u, inv_mass, J, Jinv, g, k, E, P, W, bz)
-        if s == 0:
-            _dense_ab(E, P, W, bz, Jinv, D)  # D = [A1 | B1]
+        _blocks(u, inv_mass, J, Jinv, g, w)
+        if s == 0:  # D = [A1 | B1]
             for i in range(NX):
-                for j in range(16):
-                    acc[i, j] = D[i, j]
+                for j in _LIVE:
+                    w[D + i, j] = 0.0
+            for i in range(3):
+                w[D + 3 + i, 3], w[D + 3 + i, 4] = w[_E + i, 0], w[_E + i, 1]
+                for j in range(3):
+                    w[D + 3 + i, 9 + j] = w[_E + i, 2 + j]
+                    w[D + 6 + i, 3 + j] = w[_P + i, j]
+                    w[D + 9 + i, 9 + j] = w[_W + i, j]
+                    w[D + 9 + i, 13 + j] = Jinv[i, j]
+                w[D + 6 + i, 12] = w[_BZ, i]
+            for i in range(NX):
+                for j in _LIVE:
+                    w[ACC + i, j] = w[D + i, j]
         else:
             # D_s = A_s [I + c D_{s-1}] + [0 | B_s]: M = c D_{s-1} + [I | 0]
-            for i in range(NX):
-                for j in range(16):
-                    M[i, j] = c_prev * D[i, j]
-                M[i, i] += 1.0
-            _a_times(E, P, W, M, D)
+            for i in range(3, NX):
+                for j in _LIVE:
+                    w[M + i, j] = c_prev * w[D + i, j]
+                if i < 6 or i > 8:  # the velocity columns are not live
+                    w[M + i, i] += 1.0
+            _a_times_m(w)
             for i in range(3):
-                D[6 + i, 12] += bz[i]
+                w[D + 6 + i, 12] += w[_BZ, i]
                 for j in range(3):
-                    D[9 + i, 13 + j] += Jinv[i, j]
+                    w[D + 9 + i, 13 + j] += Jinv[i, j]
             wgt = 1.0 if s == 3 else 2.0
             for i in range(NX):
-                for j in range(16):
-                    acc[i, j] += wgt * D[i, j]
+                for j in _LIVE:
+                    w[ACC + i, j] += wgt * w[D + i, j]
         c_prev = h if s == 2 else 0.5 * h
         for i in range(NX):
-            xs[i] = x[i] + c_prev * k[i]
+            w[XS, i] = x[i] + c_prev * w[_K, i]
     for i in range(NX):
-        for j in range(16):
-            Fxu[i, j] = (h / 6.0) * acc[i, j]
+        for j in range(NV):
+            Fxu[i, j] = 0.0
+        for j in _LIVE:
+            Fxu[i, j] = (h / 6.0) * w[ACC + i, j]
         Fxu[i, i] += 1.0
+    for i in range(3):
+        Fxu[i, 6 + i] = (h / 6.0) * 6.0  # Σ of the unit velocity columns: 1 + 2 + 2 + 1
 
 
-__all__ = ["derivative", "step", "step_jacobians"]
+__all__ = ["JAC_ROWS", "derivative", "step", "step_jacobians"]

@@ -2,10 +2,20 @@ r"""Control-limited Riccati pass and projected-Newton box QP as scalar numba ker
 
 One problem at a time, the mathematics of :func:`impc.control.riccati.backward_pass` (with
 bounds) and :func:`impc.control.box_qp.solve_box_qp`: same Newton point first, same warm
-start, clamped-set rule, tolerance, step lengths and Armijo constant. Matrix products are
-written as row updates over contiguous scratch (``out[i, :] += a * M[r, :]``), which keeps
-each entry's sum in index order and lets LLVM vectorise the inner loop; zero factors of the
-sparse step Jacobian are skipped (adding an exact zero changes nothing).
+start, clamped-set rule, tolerance, step lengths and Armijo constant.
+
+Where the time goes, and what is exploited (the kernel runs scalar at about one multiply-add
+per cycle, so fewer multiply-adds is what makes it faster): ``Fᵀ V`` skips the zero entries
+of the step Jacobian; ``Q = C + Fᵀ V F`` and the value update are computed on and above the
+diagonal and mirrored (both are symmetric, so V stays exactly symmetric); the position
+columns of ``F_x`` are unit vectors and its velocity columns have two entries (f does not
+depend on position and ṙ = v: :func:`impc.control.fast_model.step_jacobians` writes them so,
+a test checks it), so those columns of ``Fᵀ V F`` cost one or two products; the Cholesky
+factors keep reciprocal pivots, so the twelve gain solves per stage multiply instead of
+divide. Results agree with the torch solver to rounding (tests: 5e-14 on v).
+
+Every intermediate lives in one (WORK_ROWS, 16) workspace ``w`` addressed by the row
+constants below, which needs no array views (each view costs a reference-count update).
 """
 
 from __future__ import annotations
@@ -18,10 +28,16 @@ from impc.control.box_qp import _ARMIJO as QP_ARMIJO
 
 F64 = npt.NDArray[np.float64]
 I8 = npt.NDArray[np.int8]
+B1 = npt.NDArray[np.bool_]
 NX, NU, NV = 12, 4, 16
 QP_MAX_ITERATIONS = 30  # the defaults of box_qp.solve_box_qp, as riccati.backward_pass uses it
 QP_TOL = 1e-12
-SCRATCH_SIZE = 1024
+# workspace rows (16 columns each): matrices first, then one row per vector
+_V, _FTV, _QM, _KQ = 0, 12, 28, 44  # V (12×12); Fᵀ V (16×12); Q (16×16); Kᵀ Q_vv (12×4)
+_QR, _L, _HM = 56, 60, 64  # Q_vv + λI; its Cholesky factor (1/pivots in columns 4–7); masked
+_VV, _Q, _DN, _LO, _HI, _QU, _TMP = 68, 69, 70, 71, 72, 73, 74  # vectors
+_GRAD, _GFREE, _STP, _CAND = 75, 76, 77, 78  # box-QP vectors
+WORK_ROWS = 79
 
 
 @njit(cache=True, error_model="numpy")
@@ -31,120 +47,219 @@ def nanmax(a: float, b: float) -> float:
 
 
 @njit(cache=True, error_model="numpy")
-def _chol4(A: F64, L: F64) -> bool:
-    """Cholesky ``A = L Lᵀ`` of a 4×4 matrix; False when a pivot is not positive."""
+def _chol4(w: F64, a: int, lr: int) -> bool:
+    """Cholesky ``A = L Lᵀ`` of the 4×4 at rows ``a`` into rows ``lr``; False on a bad pivot."""
     for j in range(NU):
-        s = A[j, j]
+        s = w[a + j, j]
         for k in range(j):
-            s -= L[j, k] * L[j, k]
+            s -= w[lr + j, k] * w[lr + j, k]
         if not s > 0.0:
             return False
         d = np.sqrt(s)
-        L[j, j] = d
+        w[lr + j, j] = d
+        w[lr + j, NU + j] = 1.0 / d  # reciprocal pivot: the solves multiply, not divide
         for i in range(j + 1, NU):
-            t = A[i, j]
+            t = w[a + i, j]
             for k in range(j):
-                t -= L[i, k] * L[j, k]
-            L[i, j] = t / d
+                t -= w[lr + i, k] * w[lr + j, k]
+            w[lr + i, j] = t * w[lr + j, NU + j]
         for i in range(j):
-            L[i, j] = 0.0
+            w[lr + i, j] = 0.0
     return True
 
 
 @njit(cache=True, error_model="numpy")
-def _chol_solve4(L: F64, b: F64, out: F64) -> None:
-    """``out = (L Lᵀ)⁻¹ b`` for one 4-vector (out may alias b)."""
-    y0 = b[0] / L[0, 0]
-    y1 = (b[1] - L[1, 0] * y0) / L[1, 1]
-    y2 = (b[2] - L[2, 0] * y0 - L[2, 1] * y1) / L[2, 2]
-    y3 = (b[3] - L[3, 0] * y0 - L[3, 1] * y1 - L[3, 2] * y2) / L[3, 3]
-    out[3] = y3 / L[3, 3]
-    out[2] = (y2 - L[3, 2] * out[3]) / L[2, 2]
-    out[1] = (y1 - L[2, 1] * out[2] - L[3, 1] * out[3]) / L[1, 1]
-    out[0] = (y0 - L[1, 0] * out[1] - L[2, 0] * out[2] - L[3, 0] * out[3]) / L[0, 0]
+def _chol_solve4(w: F64, b: F64, rb: int, out: F64, ro: int) -> None:
+    """``out[ro] = (L Lᵀ)⁻¹ b[rb]`` for one 4-vector, L at rows ``_L`` of w (may alias).
+
+    Rows are passed as (array, row) so no view is made.
+    """
+    L = _L
+    r0, r1, r2, r3 = w[L, 4], w[L + 1, 5], w[L + 2, 6], w[L + 3, 7]  # 1 / L_ii
+    y0 = b[rb, 0] * r0
+    y1 = (b[rb, 1] - w[L + 1, 0] * y0) * r1
+    y2 = (b[rb, 2] - w[L + 2, 0] * y0 - w[L + 2, 1] * y1) * r2
+    y3 = (b[rb, 3] - w[L + 3, 0] * y0 - w[L + 3, 1] * y1 - w[L + 3, 2] * y2) * r3
+    o3 = y3 * r3
+    o2 = (y2 - w[L + 3, 2] * o3) * r2
+    o1 = (y1 - w[L + 2, 1] * o2 - w[L + 3, 1] * o3) * r1
+    out[ro, 0] = (y0 - w[L + 1, 0] * o1 - w[L + 2, 0] * o2 - w[L + 3, 0] * o3) * r0
+    out[ro, 1], out[ro, 2], out[ro, 3] = o1, o2, o3
 
 
 @njit(cache=True, error_model="numpy")
-def _masked_chol(H: F64, free: npt.NDArray[np.bool_], Hm: F64, L: F64) -> bool:
-    """Cholesky of ``D H D + (I − D)``, D = diag(free) (:func:`box_qp.masked_matrix`)."""
+def _masked_chol(w: F64, free: B1) -> bool:
+    """Factor ``D H D + (I − D)`` (H = rows ``_QR``, D = diag(free)) into rows ``_L``.
+
+    The masked matrix is :func:`box_qp.masked_matrix`.
+    """
     for i in range(NU):
         for j in range(NU):
-            Hm[i, j] = H[i, j] if (free[i] and free[j]) else (1.0 if i == j else 0.0)
-    return _chol4(Hm, L)
+            w[_HM + i, j] = w[_QR + i, j] if (free[i] and free[j]) else (1.0 if i == j else 0.0)
+    return _chol4(w, _HM, _L)
 
 
 @njit(cache=True, error_model="numpy")
-def _qp_value(H: F64, g: F64, d: F64) -> float:
+def _qp_value(w: F64, d: F64, r: int) -> float:
+    """``½ dᵀ H d + gᵀ d`` for d = ``d[r]``, H = rows ``_QR``, g = row ``_QU`` of w."""
     f = 0.0
     for i in range(NU):
-        hd = H[i, 0] * d[0] + H[i, 1] * d[1] + H[i, 2] * d[2] + H[i, 3] * d[3]
-        f += d[i] * (0.5 * hd + g[i])
+        h = _QR + i
+        hd = w[h, 0] * d[r, 0] + w[h, 1] * d[r, 1] + w[h, 2] * d[r, 2] + w[h, 3] * d[r, 3]
+        f += d[r, i] * (0.5 * hd + w[_QU, i])
     return f
 
 
 @njit(cache=True, error_model="numpy")
 def _box_qp(
-    H: F64, g: F64, lo: F64, hi: F64, warm: F64, use_warm: bool, d: F64, side: I8,
-    steps: F64, w: F64, free: npt.NDArray[np.bool_],
-) -> bool:  # fmt: skip
+    w: F64, warm: F64, use_warm: bool, d: F64, side: I8, t: int, steps: F64, free: B1
+) -> bool:
     """Projected-Newton box QP of :func:`box_qp.solve_box_qp` for one 4×4 problem.
 
-    Writes the minimiser ``d`` and clamped ``side``; ``w`` is (12, 4) scratch. False when a
-    Cholesky factor fails (H not positive definite on the free set).
+    H, g, lower and upper bounds are rows ``_QR``, ``_QU``, ``_LO``, ``_HI`` of ``w``.
+    Writes the minimiser ``d[t]`` and clamped set ``side[t]``, from the warm start
+    ``warm[t]``. False when a Cholesky factor fails (H not positive definite on the free
+    set).
     """
-    L, Hm, grad, gfree, stp, cand = w[0:4], w[4:8], w[8], w[9], w[10], w[11]
-    if not _chol4(H, L):
+    if not _chol4(w, _QR, _L):
         return False
     for i in range(NU):
-        gfree[i] = -g[i]
-    _chol_solve4(L, gfree, d)
+        w[_GFREE, i] = -w[_QU, i]
+    _chol_solve4(w, w, _GFREE, d, t)
     inside = True
     for i in range(NU):
-        side[i] = 0
-        if not (d[i] >= lo[i] and d[i] <= hi[i]):
+        side[t, i] = 0
+        if not (d[t, i] >= w[_LO, i] and d[t, i] <= w[_HI, i]):
             inside = False
     if inside:
         return True
     scale = 0.0
     for i in range(NU):
         if use_warm:
-            d[i] = warm[i]
-        d[i] = min(max(d[i], lo[i]), hi[i])
-        scale = nanmax(scale, abs(g[i]))
+            d[t, i] = warm[t, i]
+        d[t, i] = min(max(d[t, i], w[_LO, i]), w[_HI, i])
+        scale = nanmax(scale, abs(w[_QU, i]))
     scale = QP_TOL * (1.0 + scale)
     for _ in range(QP_MAX_ITERATIONS):
         gmax = 0.0
         for i in range(NU):
-            grad[i] = H[i, 0] * d[0] + H[i, 1] * d[1] + H[i, 2] * d[2] + H[i, 3] * d[3] + g[i]
-            at_lo = d[i] <= lo[i] and grad[i] > 0.0
-            at_hi = d[i] >= hi[i] and grad[i] < 0.0
+            h = _QR + i
+            grad = (
+                w[h, 0] * d[t, 0] + w[h, 1] * d[t, 1] + w[h, 2] * d[t, 2] + w[h, 3] * d[t, 3]
+                + w[_QU, i]
+            )  # fmt: skip
+            w[_GRAD, i] = grad
+            at_lo = d[t, i] <= w[_LO, i] and grad > 0.0
+            at_hi = d[t, i] >= w[_HI, i] and grad < 0.0
             free[i] = not (at_lo or at_hi)
-            side[i] = 1 if at_hi else (-1 if at_lo else 0)
-            gfree[i] = grad[i] if free[i] else 0.0
-            gmax = nanmax(gmax, abs(gfree[i]))
+            side[t, i] = 1 if at_hi else (-1 if at_lo else 0)
+            w[_GFREE, i] = grad if free[i] else 0.0
+            gmax = nanmax(gmax, abs(w[_GFREE, i]))
         if gmax <= scale:
             break
-        if not _masked_chol(H, free, Hm, L):
+        if not _masked_chol(w, free):
             return False
-        _chol_solve4(L, gfree, stp)
-        f0 = _qp_value(H, g, d)
+        _chol_solve4(w, w, _GFREE, w, _STP)
+        f0 = _qp_value(w, d, t)
         for s in range(steps.shape[0]):
             slope = 0.0
             for i in range(NU):
-                cand[i] = min(max(d[i] - steps[s] * stp[i], lo[i]), hi[i])
-                slope += (cand[i] - d[i]) * grad[i]
-            if s == steps.shape[0] - 1 or _qp_value(H, g, cand) <= f0 + QP_ARMIJO * slope:
+                ci = min(max(d[t, i] - steps[s] * w[_STP, i], w[_LO, i]), w[_HI, i])
+                w[_CAND, i] = ci
+                slope += (ci - d[t, i]) * w[_GRAD, i]
+            if s == steps.shape[0] - 1 or _qp_value(w, w, _CAND) <= f0 + QP_ARMIJO * slope:
                 break
         for i in range(NU):
-            d[i] = cand[i]
+            d[t, i] = w[_CAND, i]
     return True
+
+
+@njit(cache=True, error_model="numpy")
+def _stage_q(C: F64, tc: int, c: F64, Fxv: F64, t: int, w: F64) -> None:
+    """``q = (C d + c) + Fᵀ v'`` (row ``_Q``) and ``Q = C + Fᵀ V F`` (rows ``_QM``) at stage t.
+
+    ``d`` is row ``_DN``, ``v'`` row ``_VV`` and V rows ``_V`` of w; C is ``C[tc]``.
+    """
+    for i in range(NV):
+        s = 0.0
+        for j in range(NV):
+            s += C[tc, i, j] * w[_DN, j]
+        s2 = 0.0
+        for r in range(NX):
+            s2 += Fxv[t, r, i] * w[_VV, r]
+        w[_Q, i] = (s + c[t, i]) + s2
+    # Fᵀ V: row updates, zero factors skipped
+    for i in range(NV):
+        for j in range(NX):
+            w[_FTV + i, j] = 0.0
+    for r in range(NX):
+        for i in range(NV):
+            a = Fxv[t, r, i]
+            if a != 0.0:
+                for j in range(NX):
+                    w[_FTV + i, j] += a * w[_V + r, j]
+    # Fᵀ V F on and above the diagonal, mirrored; a position column of F is a unit vector
+    # and a velocity column has two entries (module docstring), the others are full
+    for j in range(NV):
+        for i in range(j + 1):
+            if j < 3:
+                s = w[_FTV + i, j] * Fxv[t, j, j]
+            elif 6 <= j < 9:
+                s = w[_FTV + i, j - 6] * Fxv[t, j - 6, j] + w[_FTV + i, j] * Fxv[t, j, j]
+            else:
+                s = 0.0
+                for r in range(NX):
+                    s += w[_FTV + i, r] * Fxv[t, r, j]
+            w[_QM + i, j] = s
+            w[_QM + j, i] = s
+    for i in range(NV):
+        for j in range(NV):
+            w[_QM + i, j] = C[tc, i, j] + w[_QM + i, j]
+
+
+@njit(cache=True, error_model="numpy")
+def _stage_value(K: F64, k: F64, t: int, w: F64) -> tuple[float, float]:
+    """Value update ``V = Q_xx + Kᵀ Q_vv K + Kᵀ Q_vx + Q_xv K`` (symmetric), and ``v``.
+
+    Returns this stage's ``(kᵀ q_v, kᵀ Q_vv k)``, the terms of the expected decrease.
+    """
+    Q = _QM
+    for i in range(NX):
+        for j in range(NU):
+            s = 0.0
+            for r in range(NU):
+                s += K[t, r, i] * w[Q + NX + r, NX + j]
+            w[_KQ + i, j] = s
+    # on and above the diagonal, mirrored: Kᵀ Q_vv K + (Kᵀ Q_vx + its transpose)
+    for i in range(NX):
+        for j in range(i, NX):
+            s = w[Q + i, j]
+            for r in range(NU):
+                s += w[_KQ + i, r] * K[t, r, j] + (
+                    K[t, r, i] * w[Q + NX + r, j] + K[t, r, j] * w[Q + NX + r, i]
+                )
+            w[_V + i, j] = s
+            w[_V + j, i] = s
+    for i in range(NX):
+        s = w[_Q, i]
+        for r in range(NU):
+            s += w[_KQ + i, r] * k[t, r] + K[t, r, i] * w[_QU, r] + w[Q + i, NX + r] * k[t, r]
+        w[_VV, i] = s
+    s1, s2 = 0.0, 0.0
+    for i in range(NU):
+        s1 += k[t, i] * w[_QU, i]
+        s = 0.0
+        for j in range(NU):
+            s += w[Q + NX + i, NX + j] * k[t, j]
+        s2 += k[t, i] * s
+    return s1, s2
 
 
 @njit(cache=True, error_model="numpy")
 def backward(
     C: F64, c: F64, nu_ref: F64, C_N: F64, c_N: F64, x_ref_N: F64, lower: F64, upper: F64,
     Fxv: F64, x: F64, v: F64, reg: float, warm: F64, use_warm: bool,
-    K: F64, k: F64, side: I8, qp_steps: F64, buf: F64, free: npt.NDArray[np.bool_],
+    K: F64, k: F64, side: I8, qp_steps: F64, w: F64, free: B1,
 ) -> tuple[bool, float, float]:  # fmt: skip
     """Riccati pass of :func:`riccati.backward_pass` with a box QP per stage.
 
@@ -159,119 +274,51 @@ def backward(
         warm: (N, 4) QP warm start (used when ``use_warm``).
         K: (N, 4, 12) out, k: (N, 4) out, side: (N, 4) out.
         qp_steps: the box QP's step lengths.
-        buf: (SCRATCH_SIZE,) scratch; free: (4,) scratch.
+        w: (WORK_ROWS, 16) scratch; free: (4,) scratch.
 
     Returns:
         ``(ok, dV1, dV2)``: False where a Q_vv + λI was not positive definite.
     """
     N = nu_ref.shape[0]
     ts = 1 if C.shape[0] > 1 else 0
-    V = buf[0:144].reshape((NX, NX))
-    Vu = buf[144:288].reshape((NX, NX))
-    FtV = buf[288:480].reshape((NV, NX))
-    Qm = buf[480:736].reshape((NV, NV))
-    vv, q, dn = buf[736:748], buf[748:764], buf[764:780]
-    KQ = buf[780:828].reshape((NX, NU))
-    Qr = buf[828:844].reshape((NU, NU))
-    lo, hi, qu, tmp = buf[844:848], buf[848:852], buf[852:856], buf[856:860]
-    wq = buf[860:924].reshape((16, NU))
     for i in range(NX):
-        dn[i] = x[N, i] - x_ref_N[i]
+        w[_DN, i] = x[N, i] - x_ref_N[i]
     for i in range(NX):
         s = 0.0
         for j in range(NX):
-            V[i, j] = C_N[i, j]
-            s += C_N[i, j] * dn[j]
-        vv[i] = s + c_N[i]
+            w[_V + i, j] = C_N[i, j]
+            s += C_N[i, j] * w[_DN, j]
+        w[_VV, i] = s + c_N[i]
     dV1, dV2 = 0.0, 0.0
     for t in range(N - 1, -1, -1):
-        F = Fxv[t]
-        Ct = C[t * ts]
         for i in range(NX):
-            dn[i] = x[t, i] - nu_ref[t, i]
+            w[_DN, i] = x[t, i] - nu_ref[t, i]
         for i in range(NU):
-            dn[NX + i] = v[t, i] - nu_ref[t, NX + i]
-        # q = (C d + c) + Fᵀ v'
-        for i in range(NV):
-            s = 0.0
-            for j in range(NV):
-                s += Ct[i, j] * dn[j]
-            s2 = 0.0
-            for r in range(NX):
-                s2 += F[r, i] * vv[r]
-            q[i] = (s + c[t, i]) + s2
-        # FtV = Fᵀ V, Qm = C + FtV F  (row updates, zero factors skipped)
-        FtV[:, :] = 0.0
-        for r in range(NX):
-            for i in range(NV):
-                a = F[r, i]
-                if a != 0.0:
-                    for j in range(NX):
-                        FtV[i, j] += a * V[r, j]
-        for i in range(NV):
-            for j in range(NV):
-                Qm[i, j] = 0.0
-            for r in range(NX):
-                a = FtV[i, r]
-                for j in range(NV):
-                    Qm[i, j] += a * F[r, j]
-            for j in range(NV):
-                Qm[i, j] = Ct[i, j] + Qm[i, j]
+            w[_DN, NX + i] = v[t, i] - nu_ref[t, NX + i]
+        _stage_q(C, t * ts, c, Fxv, t, w)
         for i in range(NU):
             for j in range(NU):
-                Qr[i, j] = Qm[NX + i, NX + j] + (reg if i == j else 0.0)
-            lo[i] = lower[i] - v[t, i]
-            hi[i] = upper[i] - v[t, i]
-            qu[i] = q[NX + i]
-        kt = k[t]
-        st = side[t]
-        if not _box_qp(Qr, qu, lo, hi, warm[t], use_warm, kt, st, qp_steps, wq, free):
+                w[_QR + i, j] = w[_QM + NX + i, NX + j] + (reg if i == j else 0.0)
+            w[_LO, i] = lower[i] - v[t, i]
+            w[_HI, i] = upper[i] - v[t, i]
+            w[_QU, i] = w[_Q, NX + i]
+        if not _box_qp(w, warm, use_warm, k, side, t, qp_steps, free):
             return False, dV1, dV2
         for i in range(NU):
-            free[i] = st[i] == 0
-        L = wq[12:16]
-        if not _masked_chol(Qr, free, wq[0:4], L):
+            free[i] = side[t, i] == 0
+        if not _masked_chol(w, free):
             return False, dV1, dV2
         # K = -(Q_vv + λI)_ff⁻¹ (Q_vx)_f, zero rows where clamped
-        Kt = K[t]
         for j in range(NX):
             for i in range(NU):
-                tmp[i] = Qm[NX + i, j] if free[i] else 0.0
-            _chol_solve4(L, tmp, tmp)
+                w[_TMP, i] = w[_QM + NX + i, j] if free[i] else 0.0
+            _chol_solve4(w, w, _TMP, w, _TMP)
             for i in range(NU):
-                Kt[i, j] = -tmp[i]
-        # KQ = Kᵀ Q_vv (no λ); V = Q_xx + Kᵀ Q_vv K + Kᵀ Q_vx + Q_xv K
-        for i in range(NX):
-            for j in range(NU):
-                s = 0.0
-                for r in range(NU):
-                    s += Kt[r, i] * Qm[NX + r, NX + j]
-                KQ[i, j] = s
-        for i in range(NX):
-            for j in range(NX):
-                Vu[i, j] = Qm[i, j]
-            for r in range(NU):
-                a = KQ[i, r] + Qm[i, NX + r]
-                b = Kt[r, i]
-                for j in range(NX):
-                    Vu[i, j] += a * Kt[r, j] + b * Qm[NX + r, j]
-        for i in range(NX):
-            s = q[i]
-            for r in range(NU):
-                s += KQ[i, r] * kt[r] + Kt[r, i] * qu[r] + Qm[i, NX + r] * kt[r]
-            vv[i] = s
-            for j in range(NX):
-                V[i, j] = 0.5 * (Vu[i, j] + Vu[j, i])
-        s1, s2 = 0.0, 0.0
-        for i in range(NU):
-            s1 += kt[i] * qu[i]
-            s = 0.0
-            for j in range(NU):
-                s += Qm[NX + i, NX + j] * kt[j]
-            s2 += kt[i] * s
+                K[t, i, j] = -w[_TMP, i]
+        s1, s2 = _stage_value(K, k, t, w)
         dV1 += s1
         dV2 += 0.5 * s2
     return True, dV1, dV2
 
 
-__all__ = ["SCRATCH_SIZE", "backward", "nanmax"]
+__all__ = ["WORK_ROWS", "backward", "nanmax"]

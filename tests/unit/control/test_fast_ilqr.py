@@ -10,6 +10,7 @@ import torch
 
 from impc.control import MPC, ILQRConfig, MPCConfig, fast_ilqr, hover_reference, ilqr
 from impc.control.cost import CostWeights
+from impc.control.fast_model import JAC_ROWS
 from impc.control.fast_model import step as fast_step
 from impc.control.fast_model import step_jacobians as fast_step_jacobians
 from impc.control.model import make_rigid_body, step_jacobians
@@ -89,7 +90,7 @@ def test_fast_model_equals_torch_model() -> None:
     for b in range(6):
         args = (x[b].numpy(), u[b].numpy(), float(1 / m[b]), J[b].numpy(),
                 body.inertia_inv[b].contiguous().numpy(), body.gravity_m_s2, 0.02)  # fmt: skip
-        fast_step_jacobians(*args, Fxu, np.zeros((5, 12, 16)))
+        fast_step_jacobians(*args, Fxu, np.zeros((JAC_ROWS, 16)))
         fast_step(*args, out, np.zeros((5, 12)))
         assert float((torch.from_numpy(Fxu) - torch.cat((Fx[b], Fu[b]), -1)).abs().max()) < 1e-13
         assert float((torch.from_numpy(out) - x_next[b]).abs().max()) < 1e-14
@@ -202,3 +203,44 @@ def test_backend_selection_and_errors(truth: tuple[torch.Tensor, torch.Tensor]) 
     sol64 = MPC(VehicleParams(), MPCConfig())(tilted(10.0), mass, J)
     assert sol32.u.dtype == torch.float32  # auto falls back to torch
     assert float((sol32.u.double() - sol64.u).abs().max()) < 1e-3
+
+
+def test_parallel_kernel_equals_serial_and_singles_bit_for_bit() -> None:
+    """Threads share out whole problems: the result does not depend on the thread or batch."""
+    B = 2 * fast_ilqr.PARALLEL_MIN_BATCH
+    problem, v_init = _random_problem(B, 25.0, "rotor", seed=13)
+    cfg = ILQRConfig()
+    par = fast_ilqr.solve(problem, v_init, cfg)  # B >= PARALLEL_MIN_BATCH: the prange kernel
+    threshold = fast_ilqr.PARALLEL_MIN_BATCH
+    try:
+        fast_ilqr.PARALLEL_MIN_BATCH = B + 1  # same batch through the serial kernel
+        ser = fast_ilqr.solve(problem, v_init, cfg)
+    finally:
+        fast_ilqr.PARALLEL_MIN_BATCH = threshold
+    for field in ("x", "v", "cost", "converged", "side"):
+        assert torch.equal(getattr(par, field), getattr(ser, field)), field
+    assert par.iterations == ser.iterations
+    assert int((par.side != 0).sum()) > 0
+    for b in (0, B // 2, B - 1):
+        one = fast_ilqr.solve(_select(problem, [b]), v_init[:, b : b + 1].contiguous(), cfg)
+        assert torch.equal(one.x[:, 0], par.x[:, b])
+        assert torch.equal(one.v[:, 0], par.v[:, b])
+
+
+def test_step_jacobian_has_the_column_structure_the_riccati_pass_assumes() -> None:
+    """Position columns of F_x are unit vectors, velocity columns I plus h on the position row."""
+    g = torch.Generator().manual_seed(4)
+    veh = VehicleParams()
+    J = np.array(veh.inertia_kgm2)
+    Fxu = np.zeros((12, 16))
+    for _ in range(5):
+        x = (0.5 * torch.randn(12, generator=g, dtype=F64)).numpy()
+        u = np.array([15.0, 0.1, -0.2, 0.05]) + 0.1 * np.arange(4)
+        fast_step_jacobians(x, u, 1 / veh.mass_kg, J, np.linalg.inv(J), 9.81, 0.02, Fxu,
+                            np.zeros((JAC_ROWS, 16)))  # fmt: skip
+        for j in range(3):
+            assert np.array_equal(Fxu[:, j], np.eye(12)[j])
+            col = np.zeros(12)
+            col[j], col[6 + j] = Fxu[j, 6 + j], 1.0
+            assert np.array_equal(Fxu[:, 6 + j], col)
+            assert abs(Fxu[j, 6 + j] - 0.02) < 1e-15
