@@ -152,9 +152,26 @@ def replay_prediction(x_k: Tensor, u_k: Tensor, params: RigidBodyParams, dt_s: f
     return rk4_step(x_k.detach(), u_k, m, J, dt_s)
 
 
-def bilevel_prediction(x_k: Tensor, params: RigidBodyParams, mpc: MPC) -> Tensor:
-    """``x_1`` (S, 12) of the d-MPC re-solved from the detached ``x^I_k`` with ``θ``."""
+BilevelGradient = Literal["implicit", "first_order"]
+
+
+def bilevel_prediction(
+    x_k: Tensor, params: RigidBodyParams, mpc: MPC, gradient: BilevelGradient = "implicit"
+) -> Tensor:
+    """``x_1`` (S, 12) of the d-MPC re-solved from the detached ``x^I_k`` with ``θ``.
+
+    ``gradient``: ``implicit`` differentiates the lower level exactly,
+    ``dx_1/dθ = ∂F/∂θ + ∂F/∂u · du*/dθ``; ``first_order`` drops ``du*/dθ`` (the action is
+    re-solved with the current ``θ`` but held fixed in the backward pass: the limit of the
+    paper's one-step PyPose gradient, whose Jacobians are detached). The exact term nearly
+    cancels ``∂F/∂m`` (the MPC's thrust reference is ``m g``: what the model predicts after
+    its own re-solved action barely depends on ``m``), so only ``first_order`` sees the mass.
+    """
     m, J = params()
+    if gradient == "first_order":
+        with torch.no_grad():
+            u0 = mpc(x_k.detach(), m.detach(), J.detach()).u[:, 0]
+        return rk4_step(x_k.detach(), u0, m, J, mpc.config.dt_s)
     sol = mpc(x_k.detach(), m, J)
     x1: Tensor = sol.x[:, 1]
     return x1
@@ -189,6 +206,7 @@ def supervised_loss(
 
 
 __all__ = [
+    "BilevelGradient",
     "LossConfig",
     "bilevel_prediction",
     "imu_next",

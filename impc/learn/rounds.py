@@ -1,14 +1,27 @@
-r"""On-policy rounds for the bi-level objective: fly with the current belief, train, repeat.
+r"""On-policy rounds: fly with the current belief, train on those flights, repeat.
 
-Logs flown with other parameters make the bi-level objective inexact (the re-solved MPC's
-action is not the action the vehicle executed). Round r flies the training scenarios with
-``MPCController(believed_r)``, where ``believed_r`` holds the parameters learned so far,
-then continues training on those fresh logs; round 0 flies the initial guess.
+The bi-level objective compares ``x^I_{k+1}`` with the model's prediction after the action
+the MPC re-solves from ``x^I_k`` with the current ``θ``. That is the action the vehicle
+executed only when the log was flown with ``θ`` itself (on-policy). Offline, a round r
+flies fresh flights with ``MPCController(θ_r)`` (the parameters learned so far) and then
+trains ``iterations_per_round`` steps on them; the paper's online scheme is the limit of
+one iteration per round. One optimiser and one learning-rate schedule run across all rounds
+(``TrainerConfig.iterations`` = rounds × iterations per round), so the rounds are one
+training run whose data is renewed, not restarts.
+
+Why several iterations per round fail with ``bilevel_gradient: first_order``: the gradient
+holds the re-solved action fixed, and is the replay gradient only while ``θ`` equals the
+flown ``θ_r`` (measured: the re-solved action matches the logged one to 1e-5 N there); once
+``θ`` has moved inside a round the residual no longer vanishes at the truth (docs/TRAINING.md).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+
+import numpy as np
+import torch
+from pydantic import BaseModel, ConfigDict, Field
 
 from impc.control.closed_loop import MPCController
 from impc.control.mpc import MPCConfig
@@ -17,12 +30,39 @@ from impc.learn.dataset import StepData, build_steps
 from impc.learn.trainer import TrainerConfig, TrainState, make_state, train
 from impc.sim.config import FlightSpec, SimConfig
 from impc.sim.recording import flight_log
+from impc.sim.scenario import Scenario
 from impc.sim.simulator import fly
+
+
+class RoundsConfig(BaseModel):
+    """How many rounds, what each flies, how long each trains."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    rounds: int = Field(ge=1, description="fly-then-train rounds")
+    iterations_per_round: int = Field(1, ge=1, description="optimiser steps per round")
+    scenarios: list[str] = Field(description="scenarios flown every round")
+    flights_per_scenario: int = Field(1, ge=1, description="flights per scenario and round")
+    seed: int = Field(0, description="seed of the rounds' flights (one stream per round)")
+
+
+def round_seeds(seed: int, round_index: int, n: int) -> list[int]:
+    """Seeds of round ``round_index``'s ``n`` flights (disjoint streams per round)."""
+    ss = np.random.SeedSequence([seed, 3, round_index])  # 3: no clash with generate's splits
+    return [int(s) for s in ss.generate_state(n, dtype=np.uint32)]
+
+
+def round_flights(cfg: RoundsConfig, scenarios: Sequence[Scenario], r: int) -> list[FlightSpec]:
+    """The flights of round ``r``: ``flights_per_scenario`` of each scenario."""
+    n = cfg.flights_per_scenario
+    seeds = round_seeds(cfg.seed, r, n * len(scenarios))
+    return [FlightSpec(sc, seeds[i * n + j]) for i, sc in enumerate(scenarios) for j in range(n)]
 
 
 def believed_vehicle(state: TrainState, nominal: VehicleParams) -> VehicleParams:
     """``nominal`` with the learned mass and inertia."""
-    m, J = state.params()
+    with torch.no_grad():
+        m, J = state.params()
     inertia = tuple(tuple(float(v) for v in row) for row in J.detach().tolist())
     return VehicleParams(**{**nominal.__dict__, "mass_kg": float(m), "inertia_kgm2": inertia})
 
@@ -41,48 +81,64 @@ def fly_steps(
     return build_steps(logs, [f"{f.scenario.name}_{f.seed}" for f in flights])
 
 
+RoundHook = Callable[[int, VehicleParams, TrainState], None]
+
+
 def train_rounds(
-    flights: Sequence[FlightSpec],
-    cfg: TrainerConfig,
-    rounds: int,
+    cfg: RoundsConfig,
+    trainer: TrainerConfig,
+    scenarios: Sequence[Scenario],
     truth: VehicleParams,
     *,
     nominal: VehicleParams | None = None,
     sim_config: SimConfig | None = None,
     state: TrainState | None = None,
-    on_round: Callable[[int, TrainState], None] | None = None,
+    start_round: int = 0,
+    on_round: RoundHook | None = None,
 ) -> TrainState:
-    """Alternate flying and training ``rounds`` times; each round trains ``cfg.iterations``.
+    """Alternate flying and training for ``cfg.rounds`` rounds (module docstring).
 
     Args:
-        flights: the training flights (scenario and seed), flown anew every round.
-        cfg: trainer settings (objective ``bilevel`` is the point; ``replay`` also works).
-        rounds: number of fly-then-train rounds (>= 1).
+        cfg: rounds, flights per round and iterations per round.
+        trainer: trainer settings; its ``iterations`` is replaced by rounds × per round.
+        scenarios: the scenarios each round flies.
         truth: the true vehicle the simulator flies.
         nominal: vehicle the initial guess scales (default: the Iris).
-        sim_config: simulator settings.
-        state: continue from this state (e.g. the previous DVC ``foreach`` round's).
-        on_round: called after each round with (round index, state).
+        sim_config: simulator settings (noise).
+        state: continue from this state (a checkpoint written after round ``start_round-1``).
+        start_round: first round to fly.
+        on_round: called after each round with (round, vehicle it flew, state).
 
     Returns:
         The state after the last round.
     """
-    if rounds < 1:
-        raise ValueError(f"rounds must be >= 1, got {rounds}")
     nominal = nominal or VehicleParams()
-    state = state or make_state(cfg, nominal)
-    mpc_cfg = MPCConfig(horizon=cfg.mpc_horizon)
-    for r in range(rounds):
-        data = fly_steps(flights, believed_vehicle(state, nominal), truth, sim_config, mpc_cfg)
-        fresh = make_state(cfg, nominal)  # new optimiser and schedule, learned values kept
-        fresh.params.load_state_dict(state.params.state_dict())
-        if fresh.denoiser is not None and state.denoiser is not None:
-            fresh.denoiser.load_state_dict(state.denoiser.state_dict())
-        fresh.curves = state.curves
-        state = train(data, cfg, state=fresh, nominal=nominal)
+    tc = rounds_trainer(cfg, trainer)
+    state = state or make_state(tc, nominal)
+    mpc_cfg = MPCConfig(horizon=tc.mpc_horizon)
+    for r in range(start_round, cfg.rounds):
+        flown = believed_vehicle(state, nominal)
+        data = fly_steps(round_flights(cfg, scenarios, r), flown, truth, sim_config, mpc_cfg)
+        state = train(data, tc, state=state, nominal=nominal,
+                      until=(r + 1) * cfg.iterations_per_round)  # fmt: skip
         if on_round is not None:
-            on_round(r, state)
+            on_round(r, flown, state)
     return state
 
 
-__all__ = ["believed_vehicle", "fly_steps", "train_rounds"]
+def rounds_trainer(cfg: RoundsConfig, trainer: TrainerConfig) -> TrainerConfig:
+    """``trainer`` with one schedule over every round's iterations."""
+    total = cfg.rounds * cfg.iterations_per_round
+    return TrainerConfig.model_validate(trainer.model_dump() | {"iterations": total})
+
+
+__all__ = [
+    "RoundHook",
+    "RoundsConfig",
+    "believed_vehicle",
+    "fly_steps",
+    "round_flights",
+    "round_seeds",
+    "rounds_trainer",
+    "train_rounds",
+]

@@ -48,6 +48,7 @@ from impc.estimation.preintegration import rotation_error
 from impc.learn.dataset import StepData
 from impc.learn.denoiser import DenoiserConfig, ImuDenoiser
 from impc.learn.objectives import (
+    BilevelGradient,
     LossConfig,
     bilevel_prediction,
     imu_next,
@@ -91,6 +92,11 @@ class TrainerConfig(BaseModel):
     learn_off_diagonal: bool = Field(True, description="learn the inertia's products too")
     checkpoint_every: int = Field(50, ge=1, description="iterations between checkpoints")
     mpc_horizon: int = Field(20, ge=1, description="bilevel: MPC horizon N")
+    bilevel_gradient: BilevelGradient = Field(
+        "implicit",
+        description="bilevel: implicit (exact du*/dθ) | first_order (du*/dθ dropped, the "
+        "paper's one-step limit; needs on-policy logs, see docs/TRAINING.md)",
+    )
     loss: LossConfig = Field(default_factory=LossConfig)
     denoiser: DenoiserConfig = Field(default_factory=DenoiserConfig)
 
@@ -181,7 +187,7 @@ def _prediction(
 ) -> Tensor:
     if cfg.objective == "bilevel":
         assert mpc is not None
-        return bilevel_prediction(x_k, params, mpc)
+        return bilevel_prediction(x_k, params, mpc, cfg.bilevel_gradient)
     return replay_prediction(x_k, batch.control, params, batch.dt_ctrl_s)
 
 
@@ -272,6 +278,7 @@ def train(
     progress: Progress | None = None,
     nominal: VehicleParams | None = None,
     state: TrainState | None = None,
+    until: int | None = None,
 ) -> TrainState:
     """Train ``cfg.variant`` on ``data``; resume from ``checkpoint`` if it exists.
 
@@ -282,6 +289,8 @@ def train(
         progress: called after each iteration with (done, total, last curve row).
         nominal: vehicle the initial guess scales (default: the Iris).
         state: continue from this state instead of a fresh one (on-policy rounds).
+        until: stop after this many iterations in all (default ``cfg.iterations``): on-policy
+            rounds run one schedule over every round and train each round's share of it.
 
     Returns:
         The final state (parameters, network, curves).
@@ -300,8 +309,8 @@ def train(
     if cfg.objective == "bilevel" and cfg.variant != "imu_plus":
         mpc = MPC(nominal or VehicleParams(), MPCConfig(
             horizon=cfg.mpc_horizon, dt_s=data.dt_ctrl_s, warm_start=False))  # fmt: skip
-    start = state.iteration
-    for it in range(start, cfg.iterations):
+    start, stop = state.iteration, cfg.iterations if until is None else min(until, cfg.iterations)
+    for it in range(start, stop):
         state.optimizer.zero_grad()
         try:
             loss, _ = batch_loss(cfg, state, data, mpc)
@@ -322,7 +331,7 @@ def train(
         if checkpoint is not None and (state.iteration % cfg.checkpoint_every == 0):
             save_checkpoint(state, checkpoint)
         if progress is not None:
-            progress(state.iteration, cfg.iterations, row)
+            progress(state.iteration, stop, row)
     return state
 
 

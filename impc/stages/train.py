@@ -76,7 +76,8 @@ def load_config(
     return cfg, load_section(TrainPaths, params, "paths")
 
 
-def _tensors(state: TrainState) -> dict[str, torch.Tensor]:
+def tensors(state: TrainState) -> dict[str, torch.Tensor]:
+    """The tensors ``weights.safetensors`` holds: the parameters' and the denoiser's."""
     out = {k: v.detach().contiguous() for k, v in state.params.state_dict().items()}
     if state.denoiser is not None:
         out |= {f"denoiser.{k}": v.detach().contiguous() for k, v in
@@ -84,7 +85,8 @@ def _tensors(state: TrainState) -> dict[str, torch.Tensor]:
     return out
 
 
-def _write_curves(state: TrainState, out: Path, title: str) -> None:
+def write_curves(state: TrainState, out: Path, title: str) -> None:
+    """``curves.csv`` (every curve row) and ``curves.png`` (|relative errors| or the loss)."""
     rows = state.curves
     keys = list(rows[0]) if rows else ["iteration", "loss"]
     lines = [",".join(keys)] + [",".join(f"{r.get(k, float('nan')):.10g}" for k in keys)
@@ -136,12 +138,12 @@ def run(
     ckpt = paths.models_dir / ".checkpoints" / f"{tc.variant}.pt"
     state = train(data, tc, checkpoint=ckpt, progress=progress)
     with atomic_dir(final) as out:
-        save_file(_tensors(state), str(out / "weights.safetensors"))
+        save_file(tensors(state), str(out / "weights.safetensors"))
         text = json.dumps(summary(tc, state, data), indent=2, sort_keys=True) + "\n"
         (out / "learned_params.json").write_text(text, encoding="utf-8")
         snap = json.dumps(cfg.model_dump(mode="json"), indent=2, sort_keys=True) + "\n"
         (out / "config.json").write_text(snap, encoding="utf-8")
-        _write_curves(state, out, f"train {tc.variant} ({tc.objective})")
+        write_curves(state, out, f"train {tc.variant} ({tc.objective})")
         save_checkpoint(state, out / "checkpoint.pt")
     if ckpt.exists():
         ckpt.unlink()
@@ -149,4 +151,6 @@ def run(
     return final
 
 
-__all__ = ["TrainPaths", "TrainStageConfig", "load_config", "run", "summary"]
+__all__ = [
+    "TrainPaths", "TrainStageConfig", "load_config", "run", "summary", "tensors", "write_curves",
+]  # fmt: skip

@@ -1,0 +1,139 @@
+"""Stage ``train --rounds``: on-policy rounds of fly-then-train (:mod:`impc.learn.rounds`).
+
+Reads section ``train_rounds`` (:class:`TrainRoundsConfig`), ``generate.noise`` (the rounds
+fly with the simulator settings the logged data had) and ``paths``; writes atomically
+``<models_dir>/rounds_<variant>/``: what :mod:`impc.stages.train` writes for a variant
+(weights, ``learned_params.json``, ``config.json``, ``curves.csv``/``.png``) plus
+``rounds.csv``, one row per round: the mass and principal inertia flown and their errors.
+A partial run resumes from ``<models_dir>/.checkpoints/rounds_<variant>.pt`` (written after
+every round). Same config → same bytes.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+from collections.abc import Callable
+from pathlib import Path
+
+from pydantic import BaseModel, ConfigDict, Field
+from safetensors.torch import save_file
+
+from impc.dynamics.vehicle import VehicleParams
+from impc.io.atomic import atomic_dir
+from impc.learn.rounds import (
+    RoundsConfig,
+    believed_vehicle,
+    fly_steps,
+    round_flights,
+    rounds_trainer,
+    train_rounds,
+)
+from impc.learn.trainer import (
+    TrainerConfig,
+    TrainState,
+    load_checkpoint,
+    make_state,
+    save_checkpoint,
+)
+from impc.sim.config import SimConfig
+from impc.sim.scenario import load_scenarios
+from impc.stages.config import StageConfig, load_section
+from impc.stages.generate import NoiseConfig
+from impc.stages.train import summary, tensors, write_curves
+
+
+class TrainRoundsConfig(StageConfig):
+    """Section ``train_rounds`` of ``params.yaml``."""
+
+    rounds: RoundsConfig
+    trainer: TrainerConfig = Field(default_factory=TrainerConfig)
+
+
+class RoundsPaths(BaseModel):
+    """The keys of section ``paths`` this stage uses."""
+
+    model_config = ConfigDict(extra="ignore")
+
+    scenarios_dir: Path
+    models_dir: Path
+
+
+def load_config(
+    params: Path, overrides: list[str] | None = None
+) -> tuple[TrainRoundsConfig, NoiseConfig, RoundsPaths]:
+    """Sections ``train_rounds`` (with overrides), ``generate.noise`` and ``paths``."""
+    cfg = load_section(TrainRoundsConfig, params, "train_rounds", overrides)
+    gen = load_section(_GenerateNoise, params, "generate")
+    return cfg, gen.noise, load_section(RoundsPaths, params, "paths")
+
+
+class _GenerateNoise(BaseModel):
+    model_config = ConfigDict(extra="ignore")
+
+    noise: NoiseConfig = Field(default_factory=NoiseConfig)
+
+
+def _vehicle_row(r: int, flown: VehicleParams, truth: VehicleParams) -> dict[str, float]:
+    row = {"round": float(r), "mass_kg": flown.mass_kg,
+           "mass_err": flown.mass_kg / truth.mass_kg - 1.0}  # fmt: skip
+    for i, a in enumerate("xyz"):
+        row[f"J{a}{a}_kgm2"] = flown.inertia_kgm2[i][i]
+        row[f"J{a}{a}_err"] = flown.inertia_kgm2[i][i] / truth.inertia_kgm2[i][i] - 1.0
+    return row
+
+
+def _csv(rows: list[dict[str, float]]) -> str:
+    keys = list(rows[0])
+    body = [",".join(f"{r[k]:.10g}" for k in keys) for r in rows]
+    return "\n".join([",".join(keys), *body]) + "\n"
+
+
+def run(
+    cfg: TrainRoundsConfig,
+    noise: NoiseConfig,
+    paths: RoundsPaths,
+    progress: Callable[[int, int, dict[str, float]], None] | None = None,
+) -> Path:
+    """Run every round and write the outputs; return the output folder."""
+    tc = rounds_trainer(cfg.rounds, cfg.trainer)
+    scenarios = load_scenarios(paths.scenarios_dir, cfg.rounds.scenarios)
+    truth = VehicleParams()
+    sim_cfg = SimConfig(**noise.model_dump())
+    name = f"rounds_{tc.variant}"
+    ckpt = paths.models_dir / ".checkpoints" / f"{name}.pt"
+    state, rows, start = make_state(tc, truth), [], 0
+    if ckpt.is_file():
+        load_checkpoint(state, ckpt)
+        rows = json.loads(ckpt.with_suffix(".json").read_text(encoding="utf-8"))
+        start = len(rows)
+
+    def after_round(r: int, flown: VehicleParams, st: TrainState) -> None:
+        rows.append(_vehicle_row(r, flown, truth))
+        save_checkpoint(st, ckpt)
+        ckpt.with_suffix(".json").write_text(json.dumps(rows), encoding="utf-8")
+        if progress is not None:
+            progress(r + 1, cfg.rounds.rounds, st.curves[-1])
+
+    state = train_rounds(cfg.rounds, cfg.trainer, scenarios, truth, sim_config=sim_cfg,
+                         state=state, start_round=start, on_round=after_round)  # fmt: skip
+    # the summary's attitude RMSE: on the flights the final belief flies (one more round)
+    final = round_flights(cfg.rounds, scenarios, cfg.rounds.rounds)
+    data = fly_steps(final, believed_vehicle(state, truth), truth, sim_cfg)
+    with atomic_dir(paths.models_dir / name) as out:
+        save_file(tensors(state), str(out / "weights.safetensors"))
+        info = summary(tc, state, data) | {"rounds": cfg.rounds.rounds}
+        (out / "learned_params.json").write_text(
+            json.dumps(info, indent=2, sort_keys=True) + "\n", encoding="utf-8")  # fmt: skip
+        snap = json.dumps(cfg.model_dump(mode="json"), indent=2, sort_keys=True) + "\n"
+        (out / "config.json").write_text(snap, encoding="utf-8")
+        (out / "rounds.csv").write_text(_csv(rows), encoding="utf-8")
+        write_curves(state, out, f"{name} ({tc.objective}, {tc.bilevel_gradient})")
+    for leftover in (ckpt, ckpt.with_suffix(".json")):
+        leftover.unlink(missing_ok=True)
+    if ckpt.parent.is_dir() and not any(ckpt.parent.iterdir()):
+        shutil.rmtree(ckpt.parent)
+    return paths.models_dir / name
+
+
+__all__ = ["RoundsPaths", "TrainRoundsConfig", "load_config", "run"]
