@@ -1,4 +1,38 @@
 """impc-pipeline: Imperative MPC for UAV attitude control, learned offline from flight logs."""
 
+import hashlib
+import os
+from pathlib import Path
+
 __version__ = "0.1.0"
+
+# Modules whose kernels numba compiles with ``cache=True``.
+_NUMBA_SOURCES = (
+    "sim/rigid_body.py",
+    "control/fast_model.py",
+    "control/fast_riccati.py",
+    "control/fast_ilqr.py",
+    "estimation/strapdown_fast.py",
+)
+
+
+def _numba_cache_dir() -> None:
+    """Key numba's on-disk cache by the compiled sources, before numba is imported.
+
+    numba invalidates a cached kernel only when *its own* file changes: a kernel in
+    ``fast_ilqr.py`` that calls an edited ``fast_riccati.py`` would load the stale machine
+    code. One folder per fingerprint of every compiled module makes any edit a fresh compile.
+    A ``NUMBA_CACHE_DIR`` set by the user wins.
+    """
+    if "NUMBA_CACHE_DIR" in os.environ:
+        return
+    root = Path(__file__).parent
+    h = hashlib.sha256()
+    for rel in _NUMBA_SOURCES:
+        h.update((root / rel).read_bytes())
+    base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
+    os.environ["NUMBA_CACHE_DIR"] = str(base / "impc-numba" / h.hexdigest()[:16])
+
+
+_numba_cache_dir()
 __all__ = ["__version__"]
