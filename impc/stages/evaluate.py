@@ -224,6 +224,10 @@ def _report(
         "## Wind sweep: speed at which each variant loses control\n",
         f"Paper: iMPC impulse {paper.BREAKING_SPEED_M_S['impulse']['impc']:g} m/s, step "
         f"{paper.BREAKING_SPEED_M_S['step']['impc']:g} m/s; PPO 15 m/s.\n", to_markdown(br),
+        "## Cross-simulator validation (RotorPy)\n",
+        "The same variants flown in RotorPy, an independently written simulator, with its rows "
+        "beside these: `report/report.md` under `paths.rotorpy_dir` (stages `eval_rotorpy`, "
+        "`report_rotorpy`; `docs/ROTORPY.md`).\n",
         "## Runtime per 50 Hz control step\n",
         "Wall-clock figures stay out of this report (same params, same bytes): "
         "`python benchmarks/eval_runtime_bench.py` measures each variant's controller and "

@@ -1,0 +1,217 @@
+"""The scenario grid flown in RotorPy: every variant of a cell in one batched plant.
+
+All variants × cells × seeds of one airframe fly as one RotorPy batch (RotorPy's batched
+dynamics cost little more for 500 vehicles than for 50); each variant's controller and
+estimator see only their own slice of it (:class:`StackedController`,
+:func:`stacked_estimator`). Flight seeds are those of our grid (:func:`eval_seed` of the
+cell's index), so a cell's flights in RotorPy and in ours share their IMU unit and turn-on
+biases.
+
+On an airframe other than the Iris the variants are not retrained: each MPC believes the new
+airframe with the *relative* error its parameters have on the Iris (:func:`transfer`; for
+the initial guess that is the guess factor again), the denoisers are the Iris-trained ones,
+and PPO (whose actions are Iris-sized wrenches) is not flown.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+import polars as pl
+import torch
+from torch import Tensor
+
+from impc.control.closed_loop import MPCController
+from impc.control.mpc import MPCConfig
+from impc.dynamics.vehicle import VehicleParams
+from impc.estimation.strapdown_fast import FastStrapdown
+from impc.evaluation.grid import Cell, eval_seed
+from impc.evaluation.variants import Flyable
+from impc.metrics.flight import flight_metrics
+from impc.sim.config import FlightSpec, SimConfig
+from impc.sim.rotorpy_imu import ImuSource
+from impc.sim.rotorpy_plant import fly_rotorpy, scenario_wind
+from impc.sim.rotorpy_rng import LegacyStream, stream_seed
+from impc.sim.rotorpy_vehicle import Airframe
+from impc.sim.rotorpy_wind import RotorPyWind, dryden, sample_wind
+from impc.sim.simulator import Controller, Estimator, EstimatorFactory
+
+F64 = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class DrydenSpec:
+    """Dryden turbulence of a ``dryden`` cell (RotorPy's ``DrydenGust``)."""
+
+    sigma: float
+    altitude_m: float
+
+
+def transfer(believed: VehicleParams, truth: VehicleParams, other: VehicleParams) -> VehicleParams:
+    """``other`` believed with the relative error ``believed`` has about ``truth``.
+
+    Mass: ``m_o · m̂ / m``. Inertia: ``D Ĵ D`` with ``D = diag(√(J_o,ii / J_ii))``, which
+    scales each principal moment by the same ratio and keeps Ĵ's normalised cross terms (and
+    positive definiteness). Rotors are ``other``'s.
+    """
+    D = np.sqrt(np.diag(np.asarray(other.inertia_kgm2)) / np.diag(np.asarray(truth.inertia_kgm2)))
+    J = np.diag(D) @ np.asarray(believed.inertia_kgm2) @ np.diag(D)
+    J = 0.5 * (J + J.T)
+    inertia = tuple(tuple(float(v) for v in row) for row in J)
+    return other.with_rigid_body(other.mass_kg * believed.mass_kg / truth.mass_kg, inertia)  # type: ignore[arg-type]
+
+
+def on_airframe(fl: Flyable, af: Airframe, truth: VehicleParams, mpc: MPCConfig) -> Flyable | None:
+    """``fl`` (built for ``truth``) for airframe ``af``; None where it cannot fly it (PPO)."""
+    if af.vehicle == truth:
+        return fl
+    if fl.believed is None:
+        return None
+    believed = transfer(fl.believed, truth, af.vehicle)
+    return Flyable(fl.variant, lambda: MPCController(believed, mpc), fl.estimator, believed)
+
+
+class StackedController:
+    """Several controllers over consecutive slices of one batch."""
+
+    def __init__(self, parts: Sequence[tuple[Controller, int]]) -> None:
+        self.parts = list(parts)
+
+    def reset(self, batch: int) -> None:
+        """Reset every part to its own slice size."""
+        if batch != sum(n for _, n in self.parts):
+            raise ValueError(f"batch {batch} != the slices' {sum(n for _, n in self.parts)}")
+        for c, n in self.parts:
+            c.reset(n)
+
+    def __call__(self, t_s: float, x_est: Tensor) -> Tensor:
+        """Each part's wrench (n, 4) for its slice, concatenated: (B, 4) float64."""
+        out, i = [], 0
+        for c, n in self.parts:
+            out.append(c(t_s, x_est[i : i + n]).detach().to(torch.float64))
+            i += n
+        return torch.cat(out)
+
+
+class _StackedEstimator:
+    def __init__(self, parts: Sequence[tuple[Estimator, int]]) -> None:
+        self.parts = list(parts)
+
+    def update_block(self, gyro: F64, accel: F64, dt_s: float) -> None:
+        i = 0
+        for e, n in self.parts:
+            e.update_block(
+                np.ascontiguousarray(gyro[i : i + n]), np.ascontiguousarray(accel[i : i + n]), dt_s
+            )
+            i += n
+
+    def state12(self) -> F64:
+        return np.concatenate([e.state12() for e, _ in self.parts])
+
+
+def stacked_estimator(parts: Sequence[tuple[EstimatorFactory | None, int]]) -> EstimatorFactory:
+    """An estimator factory whose slices are built by each part's factory (None: strapdown)."""
+
+    def make(R: F64, v: F64, p: F64) -> Estimator:
+        built, i = [], 0
+        for f, n in parts:
+            sl = slice(i, i + n)
+            args = (R[sl].copy(), v[sl].copy(), p[sl].copy())
+            built.append((f(*args) if f is not None else FastStrapdown(*args), n))
+            i += n
+        return _StackedEstimator(built)
+
+    return make
+
+
+def fly_rotorpy_cells(
+    flyables: Sequence[Flyable],
+    cells: Sequence[Cell],
+    seeds_per_cell: int,
+    af: Airframe,
+    sim: SimConfig,
+    stage_seed: int,
+    imu: ImuSource,
+    dryden_of: dict[str, DrydenSpec] | None = None,
+    progress: Callable[[int], None] | None = None,
+) -> pl.DataFrame:
+    """Fly every variant × cell × seed on ``af`` in RotorPy (one batch per duration).
+
+    ``dryden_of`` maps a cell's scenario name to its turbulence (other cells: their gust).
+    Returns one row per flight: airframe, variant, kind, level, seed, the DESIGN §5 metrics,
+    the peak aerodynamic force RotorPy applied (N) and the flight's RMS wind speed (m/s).
+    """
+    dryden_of = dryden_of or {}
+    dt = sim.physics_dt_s
+
+    def wind(f: FlightSpec) -> RotorPyWind:
+        d = dryden_of.get(f.scenario.name)
+        return scenario_wind(f) if d is None else dryden(d.sigma, np.zeros(3), d.altitude_m, dt)
+
+    rows: list[dict[str, Any]] = []
+    by_duration: dict[float, list[int]] = {}
+    for i, c in enumerate(cells):
+        by_duration.setdefault(c.scenario.duration_s, []).append(i)
+    for idx in by_duration.values():
+        specs = [
+            FlightSpec(cells[i].scenario, eval_seed(stage_seed, i, k))
+            for i in idx
+            for k in range(seeds_per_cell)
+        ]
+        n = len(specs)
+        ctrl = StackedController([(fl.make_controller(), n) for fl in flyables])
+        est = stacked_estimator([(fl.estimator, n) for fl in flyables])
+        res = fly_rotorpy(
+            specs * len(flyables),
+            ctrl,
+            af,
+            sim,
+            imu=imu,
+            estimator=est,
+            wind=wind,
+            progress=progress,
+        )
+        n_phys = round(specs[0].scenario.duration_s * sim.physics_rate_hz)
+        wind_rms = [
+            float(
+                np.sqrt(
+                    (sample_wind(wind(f), LegacyStream(stream_seed(f.seed, 3)), n_phys, dt) ** 2)
+                    .sum(-1)
+                    .mean()
+                )
+            )
+            for f in specs
+        ]
+        for v, fl in enumerate(flyables):
+            for j, f in enumerate(specs):
+                b = v * n + j
+                c = cells[idx[j // seeds_per_cell]]
+                force = np.linalg.norm(res.disturbance[b, :, 0:3], axis=-1)
+                rows.append(
+                    {
+                        "airframe": af.name,
+                        "variant": fl.variant.value,
+                        "kind": c.kind,
+                        "level": float(c.level),
+                        "seed": f.seed,
+                        **flight_metrics(res, b).as_dict(),
+                        "peak_aero_force_n": float(np.nanmax(force)) if force.size else math.nan,
+                        "wind_rms_m_s": wind_rms[j],
+                    }
+                )
+    return pl.DataFrame(rows)
+
+
+__all__ = [
+    "DrydenSpec",
+    "StackedController",
+    "fly_rotorpy_cells",
+    "on_airframe",
+    "stacked_estimator",
+    "transfer",
+]

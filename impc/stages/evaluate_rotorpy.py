@@ -1,0 +1,213 @@
+"""Stage ``eval --plant rotorpy``: fly the variants in RotorPy; ``eval --compare``: tables.
+
+Reads section ``eval_rotorpy`` (:class:`EvalRotorPyConfig`) and ``paths``. Flying writes
+``<rotorpy_dir>/runs/``: ``flights.csv`` (every RotorPy flight) and ``metrics.json``.
+Comparing reads that and our own ``<reports_dir>/flights.csv`` (stage ``eval``) and writes
+``<rotorpy_dir>/report/``: ``table1_cross``, ``table2_cross``, ``table_dryden`` (.md, .csv),
+``metrics.json`` and ``report.md``. Each folder is built in a temporary one and renamed.
+Two stages, so that neither our ``eval`` nor the RotorPy flights rerun when only the other
+side changes: the comparison (seconds) is all that follows both.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import polars as pl
+from pydantic import BaseModel, ConfigDict, Field
+
+from impc.control.mpc import MPCConfig
+from impc.dynamics.vehicle import VehicleParams
+from impc.errors import ConfigError, ImpcError
+from impc.evaluation.grid import Cell
+from impc.evaluation.rotorpy_grid import DrydenSpec, fly_rotorpy_cells, on_airframe
+from impc.evaluation.variants import Variant, load, model_dir
+from impc.io.atomic import atomic_dir
+from impc.report.cross_tables import cross_metrics, cross_report, cross_tables
+from impc.report.tables import aggregate, write_table
+from impc.sim.config import SimConfig
+from impc.sim.rotorpy_imu import ImuSource
+from impc.sim.rotorpy_vehicle import AIRFRAMES, airframe
+from impc.sim.scenario import load_scenario
+from impc.stages.config import StageConfig, load_section
+
+RUNS_DIR = "runs"
+REPORT_DIR = "report"
+
+
+class DrydenConfig(StageConfig):
+    """Dryden turbulence cells (RotorPy's ``DrydenGust``)."""
+
+    template: str = Field("hover", description="scenario the turbulence is added to")
+    sigmas: list[float] = Field(description="RotorPy DrydenGust sig_wind per cell (its units)")
+    altitude_m: float = Field(10.0, gt=0, description="operating altitude of the length scales, m")
+
+
+class EvalRotorPyConfig(StageConfig):
+    """Section ``eval_rotorpy`` of ``params.yaml``."""
+
+    seed: int = Field(description="stage seed (same as eval.seed: the same flight seeds)")
+    seeds_per_cell: int = Field(10, ge=1, description="flights per table cell")
+    variants: list[Variant] = Field(description="variants to fly (missing models are errors)")
+    mass_factor: float = Field(1.5, gt=0, description="initial-guess mass = truth × factor")
+    inertia_factor: float = Field(1.5, gt=0, description="initial-guess inertia = truth × factor")
+    airframes: list[str] = Field(description="iris (ours, mapped) and/or hummingbird (RotorPy's)")
+    imu: ImuSource = Field(ImuSource.ROTORPY, description="rotorpy (its Imu, Epson grade) | epson")
+    initial_cells: list[str] = Field(description="scenarios of Table 1 (initial attitude)")
+    impulse_cells: list[str] = Field(description="impulse gusts (a RotorPy wind object)")
+    step_cells: list[str] = Field(description="step gusts (a RotorPy wind object)")
+    dryden: DrydenConfig
+
+
+class RotorPyPaths(BaseModel):
+    """The keys of section ``paths`` this stage uses."""
+
+    model_config = ConfigDict(extra="ignore")
+
+    scenarios_dir: Path
+    models_dir: Path
+    reports_dir: Path
+    rotorpy_dir: Path
+
+
+def load_config(
+    params: Path, overrides: list[str] | None = None
+) -> tuple[EvalRotorPyConfig, RotorPyPaths]:
+    """Sections ``eval_rotorpy`` (with overrides) and ``paths``."""
+    cfg = load_section(EvalRotorPyConfig, params, "eval_rotorpy", overrides)
+    for name in cfg.airframes:
+        if name not in AIRFRAMES:
+            raise ConfigError(
+                f"eval_rotorpy.airframes: unknown {name!r} (known: {', '.join(AIRFRAMES)})", params
+            )
+    if not cfg.airframes:
+        raise ConfigError("eval_rotorpy.airframes: name at least one airframe", params)
+    return cfg, load_section(RotorPyPaths, params, "paths")
+
+
+def plan_cells(
+    cfg: EvalRotorPyConfig, scenarios_dir: Path
+) -> tuple[list[Cell], dict[str, DrydenSpec]]:
+    """The cells (initial, impulse, step, dryden; in our grid's order) and their turbulence."""
+    cells: list[Cell] = []
+    for kind, names in (
+        ("initial", cfg.initial_cells),
+        ("impulse", cfg.impulse_cells),
+        ("step", cfg.step_cells),
+    ):
+        for name in names:
+            sc = load_scenario(scenarios_dir / f"{name}.yaml")
+            level = sc.initial_euler_deg[0] if kind == "initial" else sc.wind.speed_m_s
+            cells.append(Cell(kind, float(level), sc))
+    dryden_of: dict[str, DrydenSpec] = {}
+    if cfg.dryden.sigmas:
+        template = load_scenario(scenarios_dir / f"{cfg.dryden.template}.yaml")
+        for sigma in cfg.dryden.sigmas:
+            sc = template.model_copy(update={"name": f"dryden_{sigma:g}"})
+            dryden_of[sc.name] = DrydenSpec(sigma, cfg.dryden.altitude_m)
+            cells.append(Cell("dryden", float(sigma), sc))
+    if not cells:
+        raise ConfigError("eval_rotorpy: no cells to fly (all scenario lists are empty)")
+    return cells, dryden_of
+
+
+def check_models(cfg: EvalRotorPyConfig, paths: RotorPyPaths) -> None:
+    """Raise a one-line error unless every requested variant's model folder exists."""
+    for v in cfg.variants:
+        model_dir(paths.models_dir, v)
+
+
+def run(
+    cfg: EvalRotorPyConfig,
+    paths: RotorPyPaths,
+    progress: Callable[[str, int, int], None] | None = None,
+) -> dict[str, Any]:
+    """Fly every airframe's batch; write ``runs/``; return its metrics."""
+    truth = VehicleParams()
+    guess = truth.scaled(cfg.mass_factor, cfg.inertia_factor)
+    cells, dryden_of = plan_cells(cfg, paths.scenarios_dir)
+    mpc = MPCConfig()
+    flyables = [load(v, paths.models_dir, guess, mpc) for v in cfg.variants]
+    sim = SimConfig()
+    per_cell = round(cells[0].scenario.duration_s * sim.control_rate_hz)
+    durations = {c.scenario.duration_s for c in cells}
+    total = len(cfg.airframes) * sum(round(d * sim.control_rate_hz) for d in durations)
+    frames = []
+    for ai, name in enumerate(cfg.airframes):
+        af = airframe(name)
+        here = [f for f in (on_airframe(fl, af, truth, mpc) for fl in flyables) if f]
+
+        def tick(k: int, ai: int = ai, name: str = name) -> None:
+            if progress is not None:
+                progress(name, ai * per_cell * len(durations) + k, total)
+
+        frames.append(
+            fly_rotorpy_cells(
+                here, cells, cfg.seeds_per_cell, af, sim, cfg.seed, cfg.imu, dryden_of, tick
+            )
+        )
+    flights = pl.concat(frames)
+    if flights.is_empty():
+        raise ImpcError("eval_rotorpy: the flight set is empty")
+    metrics = _metrics(flights)
+    with atomic_dir(paths.rotorpy_dir / RUNS_DIR) as out:
+        flights.write_csv(out / "flights.csv")
+        (out / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True) + "\n")
+    return metrics
+
+
+def _metrics(flights: pl.DataFrame) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for (af,), g in flights.group_by("airframe", maintain_order=True):
+        for r in aggregate(g.drop("airframe")).to_dicts():
+            key = f"{r['kind']}_{r['level']:g}"
+            cell = out.setdefault(str(af), {}).setdefault(r["variant"], {}).setdefault(key, {})
+            for k, v in r.items():
+                if k not in ("variant", "kind", "level"):
+                    cell[k] = None if v is None or v != v else v
+    return out
+
+
+def compare(paths: RotorPyPaths) -> dict[str, Any]:
+    """Tables of RotorPy beside ours; write ``report/``; return its metrics."""
+    ours_path = paths.reports_dir / "flights.csv"
+    rp_path = paths.rotorpy_dir / RUNS_DIR / "flights.csv"
+    for p, cmd in (
+        (ours_path, "impc-pipeline eval"),
+        (rp_path, "impc-pipeline eval --plant rotorpy"),
+    ):
+        if not p.is_file():
+            raise ImpcError(f"missing flights (run: {cmd})", p)
+    try:
+        ours, rp = pl.read_csv(ours_path), pl.read_csv(rp_path)
+    except (pl.exceptions.PolarsError, OSError) as exc:
+        raise ImpcError(f"unreadable flights ({type(exc).__name__})", rp_path) from None
+    for p, df in ((ours_path, ours), (rp_path, rp)):
+        missing = {"variant", "kind", "level", "lost_control"} - set(df.columns)
+        if missing:
+            raise ImpcError(f"flights.csv lacks columns {sorted(missing)}", p)
+    if "airframe" not in rp.columns:
+        raise ImpcError("flights.csv lacks column 'airframe'", rp_path)
+    t1, t2, td = cross_tables(ours, rp)
+    metrics = cross_metrics(ours, rp)
+    with atomic_dir(paths.rotorpy_dir / REPORT_DIR) as out:
+        write_table(t1, out / "table1_cross")
+        write_table(t2, out / "table2_cross")
+        write_table(td, out / "table_dryden")
+        (out / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True) + "\n")
+        (out / "report.md").write_text(cross_report(t1, t2, td, rp), encoding="utf-8")
+    return metrics
+
+
+__all__ = [
+    "EvalRotorPyConfig",
+    "RotorPyPaths",
+    "check_models",
+    "compare",
+    "load_config",
+    "plan_cells",
+    "run",
+]
