@@ -1,34 +1,75 @@
-"""Stage ``train --variant effectiveness``: fit a real log's control effectiveness (replay).
+"""Stage ``train --variant effectiveness``: real logs, replay objective (and ground truth).
 
 Real PX4 logs carry normalised thrust and torque setpoints whose physical scales are unknown
-(ingest records that). This stage fits the gains from normalised thrust to specific force
-and from normalised torque to angular acceleration per axis, by least squares on the logged
-control and IMU (the replay objective in closed form), on the first part of the flight, and
-reports the one-step prediction errors on the held-out last part against the initial guess.
-Reads section ``train_real`` and ``paths``; writes ``<models_dir>/effectiveness/<source>.json``.
+(ingest records that). For every source of ``sources`` this stage
+
+1. fits the gains from normalised thrust to specific force and from normalised torque to
+   angular acceleration per axis by least squares (the replay objective in closed form,
+   :mod:`impc.learn.effectiveness`) on the first part of the flight;
+2. trains the IMU denoiser jointly with those gains on the replay residual
+   (:mod:`impc.learn.real_replay`, ``replay.enabled``);
+
+and reports the held-out one-step errors of ω and specific force for the initial guess, the
+gains alone and the gains with the denoiser. For every source of ``attitude_sources`` (logs
+with ground truth, e.g. PX4 SITL) it trains the denoiser supervised on the true attitude
+and reports the held-out attitude-estimation RMSE before and after
+(:mod:`impc.learn.real_attitude`).
+
+Reads section ``train_real`` and ``paths``; writes atomically into
+``<models_dir>/effectiveness/``: ``<source>.json`` (the report), ``<source>.<part>.safetensors``
+(the denoiser's tensors, ``part`` ∈ {replay, attitude}) and ``<source>.<part>.csv`` (its
+training curve). Same config and logs → byte-identical files (fixed seeds, no timings).
 """
 
 from __future__ import annotations
 
 import json
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
+from typing import Any
 
-from pydantic import BaseModel, ConfigDict, Field
+import torch
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+from safetensors.torch import save_file
 
 from impc.io.atomic import atomic_dir
 from impc.io.reader import read_flight
 from impc.io.schema import TOPIC_CONTROL, TOPIC_IMU
-from impc.learn.effectiveness import EffectivenessConfig, fit_report, steps_from_log
+from impc.learn.denoiser import ImuDenoiser
+from impc.learn.effectiveness import EffectivenessConfig, fit_report
+from impc.learn.real_attitude import (
+    RealAttitudeConfig,
+    attitude_report,
+    train_supervised,
+    truth_track,
+)
+from impc.learn.real_replay import RealReplayConfig, replay_data, replay_report, train_replay
 from impc.stages.config import StageConfig, load_section
 
 OUT_NAME = "effectiveness"
+Tick = Callable[[int, int, dict[str, float]], None]
+TaskFactory = Callable[[str, int], Tick]
 
 
 class TrainRealConfig(StageConfig):
     """Section ``train_real`` of ``params.yaml``."""
 
     sources: list[str] = Field(description="ingested sources (folders of paths.real_dir)")
+    attitude_sources: list[str] = Field(
+        default_factory=list,
+        description="sources with /ground_truth: supervised denoiser, attitude RMSE "
+        "(each must also be in sources)",
+    )
     effectiveness: EffectivenessConfig = Field(default_factory=EffectivenessConfig)
+    replay: RealReplayConfig = Field(default_factory=RealReplayConfig)
+    attitude: RealAttitudeConfig = Field(default_factory=RealAttitudeConfig)
+
+    @model_validator(mode="after")
+    def _attitude_in_sources(self) -> TrainRealConfig:
+        if extra := [s for s in self.attitude_sources if s not in self.sources]:
+            raise ValueError(f"attitude_sources {extra} are not in sources")
+        return self
 
 
 class TrainRealPaths(BaseModel):
@@ -50,16 +91,102 @@ def load_config(
     )
 
 
-def run(cfg: TrainRealConfig, paths: TrainRealPaths) -> dict[str, dict[str, object]]:
-    """Fit every source; write one JSON report per source atomically; return the reports."""
-    reports = {}
+@contextmanager
+def _rich_progress() -> Iterator[TaskFactory]:
+    """A rich progress bar; yields ``task(description, total)`` → a progress callback."""
+    from rich.progress import BarColumn, MofNCompleteColumn, TextColumn
+    from rich.progress import Progress as RichProgress
+
+    with RichProgress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                  TextColumn("loss {task.fields[loss]}"), transient=True) as bar:  # fmt: skip
+
+        def task(description: str, total: int) -> Tick:
+            tid = bar.add_task(description, total=total, loss="-")
+
+            def tick(done: int, _total: int, row: dict[str, float]) -> None:
+                bar.update(tid, completed=done, loss=f"{row['loss']:.4g}")
+
+            return tick
+
+        yield task
+
+
+def _tensors(den: ImuDenoiser) -> dict[str, torch.Tensor]:
+    return {f"denoiser.{k}": v.detach().contiguous() for k, v in den.state_dict().items()}
+
+
+def _csv(rows: list[dict[str, float]]) -> str:
+    keys = list(rows[0]) if rows else ["iteration", "loss"]
+    lines = [",".join(keys)] + [",".join(f"{r[k]:.10g}" for k in keys) for r in rows]
+    return "\n".join(lines) + "\n"
+
+
+def _summary(rep: dict[str, Any]) -> dict[str, object]:
+    """Held-out one-step RMSE of ω and f_z: initial guess / gains / gains + denoiser."""
+    out: dict[str, object] = {}
+    for key, src in (("initial_guess", rep["heldout_initial"]), ("gains", rep["heldout_fitted"])):
+        out[key] = {k: v for k, v in src.items() if k != "heldout_steps"}
+    if "replay" in rep:
+        for key in ("heldout_vs_raw_imu", "heldout_vs_denoised_imu"):
+            src = rep["replay"][key]
+            out[f"gains_denoiser_{key[8:]}"] = {
+                k: v for k, v in src.items() if k != "heldout_steps"
+            }
+    return out
+
+
+def run(
+    cfg: TrainRealConfig, paths: TrainRealPaths, progress: TaskFactory | None = None
+) -> dict[str, dict[str, object]]:
+    """Fit every source; write the reports and weights atomically; return the reports.
+
+    Args:
+        cfg: section ``train_real``.
+        paths: section ``paths``.
+        progress: ``task(description, total)`` → per-iteration callback (None: a rich bar).
+
+    Raises:
+        LogError: a source without /imu or /control, or an attitude source without
+            /ground_truth ("<source>: no ground truth for the attitude RMSE ...").
+    """
+    if progress is None:
+        with _rich_progress() as task:
+            return run(cfg, paths, task)
+    reports: dict[str, dict[str, Any]] = {}
+    files: dict[str, str | dict[str, torch.Tensor]] = {}
     for name in cfg.sources:
         flight = read_flight(paths.real_dir / name, require=(TOPIC_IMU, TOPIC_CONTROL))
-        reports[name] = fit_report(steps_from_log(flight), cfg.effectiveness)
+        data = replay_data(flight)
+        rep: dict[str, Any] = fit_report(data.steps, cfg.effectiveness)
+        if cfg.replay.enabled:
+            tick = progress(f"{name}: replay (gains + denoiser)", cfg.replay.iterations)
+            res = train_replay(data, cfg.effectiveness, cfg.replay, tick)
+            rep["replay"] = replay_report(data, res, cfg.effectiveness)
+            rep["replay"]["config"] = cfg.replay.model_dump(mode="json")
+            if flight.ground_truth is not None:
+                tt = truth_track(flight, name, cfg.attitude.holdout_fraction)
+                rep["replay"]["attitude"] = attitude_report(tt, res.denoiser)
+            files[f"{name}.replay.safetensors"] = _tensors(res.denoiser)
+            files[f"{name}.replay.csv"] = _csv(res.curves)
+        if name in cfg.attitude_sources:
+            tt = truth_track(flight, name, cfg.attitude.holdout_fraction)
+            tick = progress(f"{name}: supervised denoiser", cfg.attitude.iterations)
+            den, curves = train_supervised(tt, cfg.attitude, tick)
+            rep["attitude"] = attitude_report(tt, den)
+            rep["attitude"]["config"] = cfg.attitude.model_dump(mode="json")
+            files[f"{name}.attitude.safetensors"] = _tensors(den)
+            files[f"{name}.attitude.csv"] = _csv(curves)
+        rep["heldout_summary"] = _summary(rep)
+        reports[name] = rep
     with atomic_dir(paths.models_dir / OUT_NAME) as out:
         for name, rep in reports.items():
             text = json.dumps(rep, indent=2, sort_keys=True) + "\n"
             (out / f"{name}.json").write_text(text, encoding="utf-8")
+        for fname, blob in files.items():
+            if isinstance(blob, str):
+                (out / fname).write_text(blob, encoding="utf-8")
+            else:
+                save_file(blob, str(out / fname))
     return reports
 
 
