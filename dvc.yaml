@@ -66,11 +66,42 @@ stages:
       outs:
         - ${paths.models_dir}/${item}
 
+  train_rounds:
+    cmd: impc-pipeline train --rounds --params pipeline/params.yaml
+    deps:
+      - ${paths.scenarios_dir}
+      - impc/learn
+      - impc/sim
+      - impc/sensors
+      - impc/estimation
+      - impc/dynamics
+      - impc/control
+      - impc/report
+      - impc/stages/train_rounds.py
+      - impc/stages/train.py
+      - impc/stages/generate.py
+      - impc/stages/config.py
+    params:
+      - pipeline/params.yaml:
+          - train_rounds
+          - generate.noise
+          - paths.scenarios_dir
+          - paths.models_dir
+    outs:
+      - ${paths.models_dir}/rounds_${train_rounds.trainer.variant}
+
   train_real:
     cmd: impc-pipeline train --variant effectiveness --params pipeline/params.yaml
     deps:
       - ${paths.real_dir}
       - impc/learn/effectiveness.py
+      - impc/learn/real_steps.py
+      - impc/learn/real_replay.py
+      - impc/learn/real_attitude.py
+      - impc/learn/denoiser.py
+      - impc/learn/objectives.py
+      - impc/estimation
+      - impc/dynamics
       - impc/io
       - impc/stages/train_real.py
     params:
@@ -122,9 +153,53 @@ stages:
     outs:
       - ${paths.reports_dir}
 
+  eval_rotorpy:
+    cmd: impc-pipeline eval --plant rotorpy --params pipeline/params.yaml
+    deps:
+      - ${paths.scenarios_dir}
+      - ${paths.models_dir}/imu_plus
+      - ${paths.models_dir}/mpc_plus
+      - ${paths.models_dir}/impc
+      - ${paths.models_dir}/ppo
+      - impc/evaluation
+      - impc/sim
+      - impc/sensors
+      - impc/estimation
+      - impc/control
+      - impc/dynamics
+      - impc/learn
+      - impc/metrics
+      - impc/report/tables.py
+      - impc/io/atomic.py
+      - impc/stages/evaluate_rotorpy.py
+    params:
+      - pipeline/params.yaml:
+          - eval_rotorpy
+          - paths.scenarios_dir
+          - paths.models_dir
+          - paths.rotorpy_dir
+    outs:
+      - ${paths.rotorpy_dir}/runs
+
+  report_rotorpy:
+    cmd: impc-pipeline eval --compare --params pipeline/params.yaml
+    deps:
+      - ${paths.reports_dir}/flights.csv
+      - ${paths.rotorpy_dir}/runs/flights.csv
+      - impc/report
+      - impc/stages/evaluate_rotorpy.py
+    params:
+      - pipeline/params.yaml:
+          - paths.reports_dir
+          - paths.rotorpy_dir
+    outs:
+      - ${paths.rotorpy_dir}/report
+
 # Files inside the stage outputs that DVC shows as metrics and plots.
 metrics:
   - ${paths.reports_dir}/metrics.json
+  - ${paths.rotorpy_dir}/runs/metrics.json
+  - ${paths.rotorpy_dir}/report/metrics.json
 
 plots:
   - ${paths.models_dir}/imu_plus/curves.csv:
@@ -133,6 +208,9 @@ plots:
       x: iteration
   - ${paths.models_dir}/impc/curves.csv:
       x: iteration
+  - ${paths.models_dir}/rounds_${train_rounds.trainer.variant}/rounds.csv:
+      x: round
+      y: [mass_err, Jxx_err, Jyy_err, Jzz_err]
   - ${paths.models_dir}/ppo/learning_curve.csv:
       x: env_steps
       y: mean_episode_reward

@@ -14,9 +14,11 @@ import impc
 from impc.errors import ImpcError
 from impc.stages.config import describe_fields
 from impc.stages.evaluate import EvalConfig
+from impc.stages.evaluate_rotorpy import EvalRotorPyConfig
 from impc.stages.generate import GenerateConfig
 from impc.stages.ingest import IngestConfig
 from impc.stages.train import TrainStageConfig
+from impc.stages.train_rounds import TrainRoundsConfig
 
 P = ParamSpec("P")
 R = TypeVar("R")
@@ -153,18 +155,36 @@ def generate(
     Console().print(table)
 
 
-@app.command("eval", epilog=_keys(EvalConfig, "eval"))
+_EVAL_KEYS = _keys(EvalConfig, "eval") + "\n\n" + _keys(EvalRotorPyConfig, "eval_rotorpy")
+
+
+@app.command("eval", epilog=_EVAL_KEYS)
 @user_errors
 def evaluate(
     params: Annotated[Path, PARAMS_OPT] = Path("pipeline/params.yaml"),
     set_: Annotated[list[str] | None, SET_OPT] = None,
+    plant: Annotated[
+        str, typer.Option(help="ours (section eval) or rotorpy (section eval_rotorpy)")
+    ] = "ours",
+    compare: Annotated[
+        bool, typer.Option(help="only tabulate RotorPy's flights beside ours (no flying)")
+    ] = False,
 ) -> None:
     """Fly every variant through the paper's scenarios; write tables, figures and a report.
 
-    Writes paths.reports_dir/ (metrics.json, table*.md/csv, *.png, report.md).
+    Writes paths.reports_dir/ (metrics.json, table*.md/csv, *.png, report.md); with
+    --plant rotorpy paths.rotorpy_dir/runs/ (RotorPy's flights); with --compare
+    paths.rotorpy_dir/report/ (RotorPy beside ours).
     """
     from rich.console import Console
 
+    from impc.errors import ConfigError
+
+    if plant not in ("ours", "rotorpy"):
+        raise ConfigError(f"--plant: expected ours or rotorpy, got {plant!r}")
+    if compare or plant == "rotorpy":
+        _evaluate_rotorpy(params, set_ or [], compare)
+        return
     from impc.stages import evaluate as stage
 
     cfg, paths = stage.load_config(params, set_ or [])
@@ -182,7 +202,41 @@ def evaluate(
     Console().print(f"report: {report}")
 
 
-@app.command(epilog=_keys(TrainStageConfig, "train"))
+def _evaluate_rotorpy(params: Path, overrides: list[str], compare: bool) -> None:
+    """``eval --plant rotorpy`` (fly) or ``eval --compare`` (tabulate)."""
+    from rich.console import Console
+
+    from impc.errors import ConfigError
+    from impc.stages import evaluate_rotorpy as stage
+
+    if compare:
+        from impc.stages.config import load_section
+
+        paths = load_section(stage.RotorPyPaths, params, "paths")
+        stage.compare(paths)
+        Console().print(f"report: {paths.rotorpy_dir / stage.REPORT_DIR / 'report.md'}")
+        return
+    try:
+        import rotorpy  # noqa: F401
+    except ImportError:
+        raise ConfigError("--plant rotorpy needs RotorPy (pip install -e '.[dev]')") from None
+    cfg, paths = stage.load_config(params, overrides)
+    stage.plan_cells(cfg, paths.scenarios_dir)
+    stage.check_models(cfg, paths)
+    with _progress() as bar:
+        task = bar.add_task("eval rotorpy", total=None)
+
+        def tick(name: str, done: int, total: int) -> None:
+            bar.update(task, description=f"eval rotorpy {name} (control steps)",
+                       completed=done, total=total)  # fmt: skip
+
+        stage.run(cfg, paths, tick)
+    Console().print(f"flights: {paths.rotorpy_dir / stage.RUNS_DIR / 'flights.csv'}")
+
+
+@app.command(
+    epilog=_keys(TrainStageConfig, "train") + "\n\n" + _keys(TrainRoundsConfig, "train_rounds")
+)
 @user_errors
 def train(
     variant: Annotated[
@@ -193,10 +247,22 @@ def train(
     ] = None,
     params: Annotated[Path, PARAMS_OPT] = Path("pipeline/params.yaml"),
     set_: Annotated[list[str] | None, SET_OPT] = None,
+    rounds: Annotated[
+        bool,
+        typer.Option(
+            "--rounds",
+            help="on-policy rounds: fly with the current belief, train, repeat; everything "
+            "from section train_rounds (--variant/--objective are not used; --set applies to it)",
+        ),
+    ] = False,
 ) -> None:
     """Learn a variant from the logged flights; writes paths.models_dir/<variant>/."""
     from impc.errors import ConfigError
     from impc.stages import train as stage
+
+    if rounds:
+        _train_rounds(params, set_ or [])
+        return
 
     if variant == "effectiveness":
         from impc.stages import train_real
@@ -232,6 +298,23 @@ def train(
             bar.update(task, completed=done, total=total, description=desc)
 
         out = stage.run(cfg, paths, tick)
+    typer.echo(f"wrote {out}")
+
+
+def _train_rounds(params: Path, overrides: list[str]) -> None:
+    from impc.stages import train_rounds as stage
+
+    cfg, noise, paths = stage.load_config(params, overrides)
+    with _progress() as bar:
+        task = bar.add_task("rounds", total=cfg.rounds.rounds)
+
+        def tick(done: int, total: int, row: dict[str, float]) -> None:
+            errs = " ".join(
+                f"{k[:-4]} {100 * v:+.2f}%" for k, v in row.items() if k.endswith("_err")
+            )
+            bar.update(task, completed=done, total=total, description=f"round {done} {errs}")
+
+        out = stage.run(cfg, noise, paths, tick)
     typer.echo(f"wrote {out}")
 
 

@@ -1,7 +1,8 @@
 # Smoke-test parameters: the same graph as params.yaml on a tiny budget (CI runs it).
 # Use: cp pipeline/params-smoke.yaml pipeline/params.yaml in a scratch copy, then dvc repro.
 paths: {scenarios_dir: pipeline/scenarios, sources_file: pipeline/sources.yaml, sim_dir: datasets/sim,
-  real_dir: datasets/real, models_dir: datasets/models, reports_dir: datasets/reports}
+  real_dir: datasets/real, models_dir: datasets/models, reports_dir: datasets/reports,
+  rotorpy_dir: datasets/rotorpy}
 ingest:
   only: []
   quality: {gap_factor: 2.5, rate_window_s: 1.0, rate_tolerance: 0.2}
@@ -40,9 +41,17 @@ train:
       robust: cauchy, huber_delta: 2.0, supervised_robust: squared}
     denoiser: {window: 10, encoder_width: 64, decoder_width: 64, gyro_scale_rad_s: 0.01,
       accel_scale_m_s2: 0.1, covariance_head: false}
+train_rounds:
+  rounds: {rounds: 3, iterations_per_round: 1, scenarios: [tilt_20], flights_per_scenario: 1, seed: 11}
+  trainer: {variant: mpc_plus, objective: bilevel, bilevel_gradient: first_order, seed: 0,
+    lr_params: 0.05, initial_mass_factor: 1.5, initial_inertia_factor: 1.5, mpc_horizon: 10}
+
 train_real:
-  sources: [px4_real_flight_stabilized]
+  sources: [px4_real_flight_stabilized, px4_sitl_mission_groundtruth]
+  attitude_sources: [px4_sitl_mission_groundtruth]
   effectiveness: {holdout_fraction: 0.2, delay_steps: 0, thrust_offset: false}
+  replay: {iterations: 3, pairs_per_batch: 256, denoiser: {encoder_width: 16, decoder_width: 16}}
+  attitude: {iterations: 3, denoiser: {encoder_width: 16, decoder_width: 16}}
 ppo:
   total_timesteps: 4800
   n_envs: 16
@@ -61,3 +70,16 @@ eval:
     impulse: impulse_10
     step: step_10
     speeds_m_s: [20, 40]
+
+eval_rotorpy:
+  seed: 4242
+  seeds_per_cell: 1
+  variants: [imu_mpc, impc, ppo]
+  mass_factor: 1.5
+  inertia_factor: 1.5
+  airframes: [iris]
+  imu: rotorpy
+  initial_cells: [tilt_20]
+  impulse_cells: []
+  step_cells: [step_20]
+  dryden: {template: hover, sigmas: [], altitude_m: 10.0}

@@ -8,6 +8,7 @@ paths:
   real_dir: datasets/real
   models_dir: datasets/models
   reports_dir: datasets/reports
+  rotorpy_dir: datasets/rotorpy   # eval_rotorpy: runs/ (RotorPy flights), report/ (beside ours)
 
 ingest:
   only: []            # source names; empty: every source in sources.yaml
@@ -71,12 +72,52 @@ train:
       accel_scale_m_s2: 0.1
       covariance_head: false
 
+train_rounds:             # `impc-pipeline train --rounds`: on-policy rounds, the bi-level objective
+  rounds:                 # (docs/TRAINING.md "On-policy rounds")
+    rounds: 120
+    iterations_per_round: 1   # the paper's online scheme; more per round breaks first_order
+    scenarios: [hover, tilt_10, tilt_15, tilt_20]
+    flights_per_scenario: 1
+    seed: 11
+  trainer:
+    variant: mpc_plus
+    objective: bilevel
+    bilevel_gradient: first_order  # implicit (exact) cannot see the mass (docs/TRAINING.md)
+    seed: 0
+    lr_params: 0.05
+    initial_mass_factor: 1.5
+    initial_inertia_factor: 1.5
+    learn_off_diagonal: true
+    mpc_horizon: 20
+    loss:
+      attitude_weight: 1.0e4
+      rate_weight: 1.0e3
+      velocity_weight: 1.0e3
+      robust: cauchy
+      huber_delta: 2.0
+
 train_real:               # `impc-pipeline train --variant effectiveness`: real PX4 logs (replay)
-  sources: [px4_real_flight_stabilized]
+  sources: [px4_real_flight_stabilized, px4_sitl_mission_groundtruth]
+  attitude_sources: [px4_sitl_mission_groundtruth]   # have /ground_truth: attitude RMSE
   effectiveness:
     holdout_fraction: 0.2   # the last 20 % of the flight is held out
     delay_steps: 0
     thrust_offset: false
+  replay:                   # denoiser + gains on the replay residual (no ground truth used)
+    enabled: true
+    seed: 0
+    iterations: 100
+    pairs_per_batch: 512
+    lr_network: 1.0e-3
+    lr_gains: 1.0e-2
+    denoiser: {window: 10, encoder_width: 32, decoder_width: 32}
+  attitude:                 # denoiser supervised on ground-truth attitude (AirIMU)
+    holdout_fraction: 0.2
+    window_samples: 20
+    seed: 0
+    iterations: 100
+    lr_network: 1.0e-3
+    denoiser: {window: 10, encoder_width: 32, decoder_width: 32}
 
 ppo:                      # `impc-pipeline train --variant ppo`: RL baseline on the simulator
   total_timesteps: 600000
@@ -99,3 +140,21 @@ eval:
     impulse: impulse_10
     step: step_10
     speeds_m_s: [10, 15, 20, 25, 30, 35, 40, 45, 50, 60]
+
+eval_rotorpy:             # `impc-pipeline eval --plant rotorpy`: the variants in RotorPy (docs/ROTORPY.md)
+  seed: 4242              # = eval.seed (flight seeds follow the cell's index in the grid)
+  seeds_per_cell: 10
+  variants: [imu_mpc, imu_plus_mpc, imu_mpc_plus, impc, ppo]
+  mass_factor: 1.5
+  inertia_factor: 1.5
+  # Reduced for time (docs/ROTORPY.md): the full grid on both airframes took 22 CPU-min;
+  # add hummingbird and the 10/15 m/s gust cells with --set for the full comparison.
+  airframes: [iris]       # and/or hummingbird: RotorPy's own airframe (PPO not flown there)
+  imu: rotorpy            # rotorpy (its Imu at Epson grade) | epson (our model on RotorPy's truth)
+  initial_cells: [tilt_10, tilt_15, tilt_20]
+  impulse_cells: [impulse_20]
+  step_cells: [step_20]
+  dryden:
+    template: hover
+    sigmas: [250, 1000]   # RotorPy DrydenGust sig_wind; RMS wind in the report
+    altitude_m: 10.0
