@@ -148,8 +148,8 @@ eval_rotorpy:             # `impc-pipeline eval --plant rotorpy`: the variants i
   mass_factor: 1.5
   inertia_factor: 1.5
   # Reduced for time (docs/ROTORPY.md): the full grid on both airframes took 22 CPU-min;
-  # add hummingbird and the 10/15 m/s gust cells with --set for the full comparison.
-  airframes: [iris]       # and/or hummingbird: RotorPy's own airframe (PPO not flown there)
+  # add the 10/15 m/s gust cells with --set for the full comparison.
+  airframes: [iris, hummingbird]  # hummingbird: RotorPy's own airframe (PPO not flown there)
   imu: rotorpy            # rotorpy (its Imu at Epson grade) | epson (our model on RotorPy's truth)
   initial_cells: [tilt_10, tilt_15, tilt_20]
   impulse_cells: [impulse_20]
