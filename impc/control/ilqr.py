@@ -41,7 +41,7 @@ class ILQRConfig:
     """
 
     max_iterations: int = 50
-    tol_step: float = 1e-4
+    tol_step: float = 1e-3
     reg_init: float = 1e-6
     reg_min: float = 1e-9
     reg_max: float = 1e8
