@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -43,6 +43,23 @@ def with_speed(template: Scenario, speed_m_s: float) -> Scenario:
     return template.model_copy(update={"wind": wind, "name": f"{template.name}@{speed_m_s:g}"})
 
 
+def duration_batches(
+    cells: Sequence[Cell], stage_seed: int, seeds_per_cell: int
+) -> Iterator[tuple[list[int], list[FlightSpec]]]:
+    """The cells grouped by flight duration (one batch each): their indices and flights,
+    ``seeds_per_cell`` per cell in cell order, seeded by the cell's index in the grid."""
+    by_duration: dict[float, list[int]] = {}
+    for i, c in enumerate(cells):
+        by_duration.setdefault(c.scenario.duration_s, []).append(i)
+    for idx in by_duration.values():
+        specs = [
+            FlightSpec(cells[i].scenario, eval_seed(stage_seed, i, k))
+            for i in idx
+            for k in range(seeds_per_cell)
+        ]
+        yield idx, specs
+
+
 def fly_cells(
     flyable: Flyable,
     cells: Sequence[Cell],
@@ -61,15 +78,7 @@ def fly_cells(
     """
     rows: list[dict[str, Any]] = []
     kept: dict[tuple[str, float], SimResult] = {}
-    by_duration: dict[float, list[int]] = {}
-    for i, c in enumerate(cells):
-        by_duration.setdefault(c.scenario.duration_s, []).append(i)
-    for idx in by_duration.values():
-        specs = [
-            FlightSpec(cells[i].scenario, eval_seed(stage_seed, i, k))
-            for i in idx
-            for k in range(seeds_per_cell)
-        ]
+    for idx, specs in duration_batches(cells, stage_seed, seeds_per_cell):
         res = fly(specs, flyable.make_controller(), truth, sim,
                   progress=progress, estimator=flyable.estimator)  # fmt: skip
         for j, i in enumerate(idx):
@@ -151,4 +160,4 @@ def step_runtime_ms(
     return 1e3 * float(np.median(warm)), 1e3 * float(np.median(per_step))
 
 
-__all__ = ["Cell", "eval_seed", "fly_cells", "step_runtime_ms", "with_speed"]
+__all__ = ["Cell", "duration_batches", "eval_seed", "fly_cells", "step_runtime_ms", "with_speed"]

@@ -30,7 +30,7 @@ from impc.control.closed_loop import MPCController
 from impc.control.mpc import MPCConfig
 from impc.dynamics.vehicle import VehicleParams
 from impc.estimation.strapdown_fast import FastStrapdown
-from impc.evaluation.grid import Cell, eval_seed
+from impc.evaluation.grid import Cell, duration_batches
 from impc.evaluation.variants import Flyable
 from impc.metrics.flight import flight_metrics
 from impc.sim.config import FlightSpec, SimConfig
@@ -154,15 +154,7 @@ def fly_rotorpy_cells(
         return scenario_wind(f) if d is None else dryden(d.sigma, np.zeros(3), d.altitude_m, dt)
 
     rows: list[dict[str, Any]] = []
-    by_duration: dict[float, list[int]] = {}
-    for i, c in enumerate(cells):
-        by_duration.setdefault(c.scenario.duration_s, []).append(i)
-    for idx in by_duration.values():
-        specs = [
-            FlightSpec(cells[i].scenario, eval_seed(stage_seed, i, k))
-            for i in idx
-            for k in range(seeds_per_cell)
-        ]
+    for idx, specs in duration_batches(cells, stage_seed, seeds_per_cell):
         n = len(specs)
         ctrl = StackedController([(fl.make_controller(), n) for fl in flyables])
         est = stacked_estimator([(fl.estimator, n) for fl in flyables])
