@@ -108,8 +108,8 @@ def _rk4(
 @njit(cache=True, parallel=True)
 def step_span(
     state: F64, u: F64, step0: int, n_steps: int, dt: float, mass: float, J: F64, Jinv: F64,
-    g: float, drag_gain: float, cop: F64, wind_w: F64, wind_on: F64, u_noise: F64,
-    w_noise: F64, alive: npt.NDArray[np.bool_], rec_every: int, rec_state: F64,
+    g: float, drag_gain: float, cop: F64, wind_w: F64, wind_on: F64, still_air_drag: bool,
+    u_noise: F64, w_noise: F64, alive: npt.NDArray[np.bool_], rec_every: int, rec_state: F64,
     rec_force_b: F64, rec_dist: F64,
 ) -> None:  # fmt: skip
     """Integrate every flight over ``n_steps`` physics steps with the input held (ZOH).
@@ -123,6 +123,8 @@ def step_span(
         mass, J, Jinv, g: vehicle truth (kg, kg·m² (3, 3), its inverse, m/s²).
         drag_gain: ½ C_d ρ A, kg/m; cop: (3,) centre-of-pressure offset in B, m.
         wind_w: (B, 3) wind velocity while active, m/s; wind_on: (B, 2) active window [s).
+        still_air_drag: apply the drag outside the wind window too (on the vehicle's own
+            velocity); False: drag acts only while a gust blows, as in the paper's §4.1.
         u_noise: (B, n_steps, 4) additive input noise per step (N, N·m).
         w_noise: (B, n_steps, 3) angular-acceleration noise per step, rad/s².
         alive: (B,) flights to integrate; the others (lost control) are held frozen.
@@ -151,12 +153,13 @@ def step_span(
             active = wind_on[b, 0] <= t < wind_on[b, 1]
             for i in range(3):
                 wind[i] = wind_w[b, i] if active else 0.0
+            gain = drag_gain if (active or still_air_drag) else 0.0
             for i in range(4):
                 ua[i] = u[b, i] + u_noise[b, k, i]
-            _rk4(s, ua, dt, mass, J, Jinv, g, drag_gain, cop, wind, w_noise[b, k], dist, scratch)
+            _rk4(s, ua, dt, mass, J, Jinv, g, gain, cop, wind, w_noise[b, k], dist, scratch)
             if (k + 1) % rec_every == 0:
                 j = (k + 1) // rec_every - 1
-                _derivative(s, ua, mass, J, Jinv, g, drag_gain, cop, wind, zero, ds, dist)
+                _derivative(s, ua, mass, J, Jinv, g, gain, cop, wind, zero, ds, dist)
                 qw, qx, qy, qz = s[6], s[7], s[8], s[9]
                 # specific force = R^T (a + g z_W)
                 ax, ay, az = ds[3], ds[4], ds[5] + g

@@ -219,6 +219,7 @@ class Simulator:
         step_span(
             self.state, u, step0, self._spc, cfg.physics_dt_s, v.mass_kg, self._J, self._Jinv,
             v.gravity_m_s2, cfg.aero.drag_gain_kg_m, self._cop, self._wind_w, self._wind_on,
+            cfg.aero.still_air_drag,
             np.ascontiguousarray(self._noise[:, off : off + self._spc, 0:4]),
             np.ascontiguousarray(self._noise[:, off : off + self._spc, 4:7]), self.alive,
             cfg.steps_per_imu, rec_s, rec_f, rec_d,

@@ -35,12 +35,19 @@ class AeroParams:
             see docs/SIMULATOR.md.
         cop_offset_m: centre of pressure relative to the centre of mass, body FLU, m (above
             the CoM: rotors and arms sit over the battery, so a gust pitches the nose into it).
+        still_air_drag: also apply the drag while no wind blows (on the vehicle's own
+            velocity). False (default): drag acts only inside a gust's window, as in the
+            paper's simulation (§4.1: drag "for wind disturbance experiments"). With it on,
+            the ≈1 m/s climb of a hover flown at the +50 % guess makes a drag torque
+            ``r_cp × F`` the rigid-body model lacks and biases the inertia learned from hover
+            flights (measured: +5.6/+6.8 % on Jxx/Jyy; docs/TRAINING.md).
     """
 
     drag_coeff: float = 1.0
     air_density_kg_m3: float = 1.225
     frontal_area_m2: float = 0.08
     cop_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.05)
+    still_air_drag: bool = False
 
     def __post_init__(self) -> None:
         for name in ("drag_coeff", "air_density_kg_m3", "frontal_area_m2"):

@@ -22,6 +22,8 @@ def _run(
     mass: float = 1.5,
     drag_gain: float = 0.0,
     wind: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    window_s: tuple[float, float] = (0.0, 1e9),
+    still_air_drag: bool = True,
     dt: float = 1e-3,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Integrate one flight n_steps (multiple of 5) and return recorded state/force/wrench."""
@@ -32,9 +34,9 @@ def _run(
     rec_d = np.empty((B, n_rec, 6))
     step_span(
         state, np.tile(u, (B, 1)), 0, n_steps, dt, mass, J, np.linalg.inv(J), G, drag_gain,
-        np.array([0.0, 0.0, 0.05]), np.tile(wind, (B, 1)), np.tile([0.0, 1e9], (B, 1)),
-        np.zeros((B, n_steps, 4)), np.zeros((B, n_steps, 3)), np.ones(B, dtype=np.bool_), 5,
-        rec_s, rec_f, rec_d,
+        np.array([0.0, 0.0, 0.05]), np.tile(wind, (B, 1)), np.tile(window_s, (B, 1)),
+        still_air_drag, np.zeros((B, n_steps, 4)), np.zeros((B, n_steps, 3)),
+        np.ones(B, dtype=np.bool_), 5, rec_s, rec_f, rec_d,
     )  # fmt: skip
     return rec_s, rec_f, rec_d
 
@@ -117,3 +119,20 @@ def test_wind_force_and_torque_follow_the_drag_equation() -> None:
     # The accelerometer feels thrust and drag, not gravity: f_B = (T e3 + Rᵀ F) / m.
     expected_f = (np.array([0.0, 0.0, 1.5 * G]) + R.T @ F) / 1.5
     assert np.allclose(force[0, -1], expected_f, rtol=1e-12)
+
+
+@pytest.mark.parametrize("still_air", [False, True])
+def test_drag_outside_the_gust_window_only_with_still_air_drag(still_air: bool) -> None:
+    s = _hover_state()
+    s[0, 3] = 2.0  # flying at 2 m/s along x, no wind blowing (empty window)
+    gain = 0.5 * 1.0 * 1.225 * 0.08
+    rec, _, dist = _run(s, np.array([1.5 * G, 0.0, 0.0, 0.0]), 5, IRIS_J, drag_gain=gain,
+                        window_s=(0.0, 0.0), still_air_drag=still_air)  # fmt: skip
+    v = rec[0, -1, 3]
+    if still_air:
+        # the airspeed -v drags the vehicle: F = -gain·v² along x
+        assert dist[0, -1, 0] == pytest.approx(-gain * v * v, rel=1e-12)
+        assert v == pytest.approx(2.0 - gain * 4.0 / 1.5 * 5e-3, rel=1e-5)
+    else:
+        assert np.all(dist[0, -1] == 0.0)
+        assert v == 2.0
