@@ -98,6 +98,20 @@ class StepData:
             pick(self.truth_R), pick(self.truth_R_next), self.names, self.vehicles,
         )  # fmt: skip
 
+    def sample_torque(self) -> Tensor:
+        """(F, n_max, 3) body torque acting before each IMU sample, N·m.
+
+        A sample of step k's period (``t_k < t ≤ t_{k+1}``) follows ``τ_k``; samples outside
+        every usable period get 0.
+        """
+        F, n_max = self.imu.shape[:2]
+        out = torch.zeros(F, n_max, 3, dtype=self.control.dtype)
+        f = self.flight[:, None].expand_as(self.sample_index)
+        out[f, self.sample_index] = self.control[:, None, 1:].expand(
+            -1, self.sample_index.shape[1], 3
+        )
+        return out
+
     def true_vehicle(self) -> VehicleParams | None:
         """The flights' common true vehicle, or None if unknown or not common."""
         known = {v for v in self.vehicles if v is not None}

@@ -156,9 +156,17 @@ BilevelGradient = Literal["implicit", "first_order"]
 
 
 def bilevel_prediction(
-    x_k: Tensor, params: RigidBodyParams, mpc: MPC, gradient: BilevelGradient = "implicit"
+    x_k: Tensor,
+    params: RigidBodyParams,
+    mpc: MPC,
+    gradient: BilevelGradient = "implicit",
+    x_start: Tensor | None = None,
 ) -> Tensor:
     """``x_1`` (S, 12) of the d-MPC re-solved from the detached ``x^I_k`` with ``θ``.
+
+    The MPC is solved from ``x_k`` (what the controller saw); the model's step under the
+    re-solved action starts from ``x_start`` (default ``x_k``; the Kalman start rate of
+    :mod:`impc.learn.start_rate`).
 
     ``gradient``: ``implicit`` differentiates the lower level exactly,
     ``dx_1/dθ = ∂F/∂θ + ∂F/∂u · du*/dθ``; ``first_order`` drops ``du*/dθ`` (the action is
@@ -168,13 +176,16 @@ def bilevel_prediction(
     its own re-solved action barely depends on ``m``), so only ``first_order`` sees the mass.
     """
     m, J = params()
+    start = x_k if x_start is None else x_start
     if gradient == "first_order":
         with torch.no_grad():
             u0 = mpc(x_k.detach(), m.detach(), J.detach()).u[:, 0]
-        return rk4_step(x_k.detach(), u0, m, J, mpc.config.dt_s)
+        return rk4_step(start.detach(), u0, m, J, mpc.config.dt_s)
     sol = mpc(x_k.detach(), m, J)
-    x1: Tensor = sol.x[:, 1]
-    return x1
+    if x_start is None:
+        x1: Tensor = sol.x[:, 1]
+        return x1
+    return rk4_step(x_start.detach(), sol.u[:, 0], m, J, mpc.config.dt_s)
 
 
 def supervised_loss(

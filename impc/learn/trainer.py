@@ -57,6 +57,7 @@ from impc.learn.objectives import (
     step_loss,
     supervised_loss,
 )
+from impc.learn.start_rate import StartRateConfig, start_states
 
 Variant = Literal["imu_plus", "mpc_plus", "impc"]
 Objective = Literal["replay", "bilevel"]
@@ -97,6 +98,7 @@ class TrainerConfig(BaseModel):
         description="bilevel: implicit (exact du*/dθ) | first_order (du*/dθ dropped, the "
         "paper's one-step limit; needs on-policy logs, see docs/TRAINING.md)",
     )
+    start_rate: StartRateConfig = Field(default_factory=StartRateConfig)
     loss: LossConfig = Field(default_factory=LossConfig)
     denoiser: DenoiserConfig = Field(default_factory=DenoiserConfig)
 
@@ -183,12 +185,27 @@ def attitude_rmse_rad(data: StepData, imu: Tensor) -> float:
 
 
 def _prediction(
-    cfg: TrainerConfig, x_k: Tensor, batch: StepData, params: RigidBodyParams, mpc: MPC | None
+    cfg: TrainerConfig,
+    x_k: Tensor,
+    batch: StepData,
+    params: RigidBodyParams,
+    mpc: MPC | None,
+    x_start: Tensor,
 ) -> Tensor:
+    """The model's ``x_{k+1}`` from ``x_start``; the bi-level MPC re-solves from ``x_k``."""
     if cfg.objective == "bilevel":
         assert mpc is not None
-        return bilevel_prediction(x_k, params, mpc, cfg.bilevel_gradient)
-    return replay_prediction(x_k, batch.control, params, batch.dt_ctrl_s)
+        return bilevel_prediction(x_k, params, mpc, cfg.bilevel_gradient, x_start)
+    return replay_prediction(x_start, batch.control, params, batch.dt_ctrl_s)
+
+
+def _start(
+    cfg: TrainerConfig, data: StepData, batch: StepData, x_k: Tensor, imu: Tensor,
+    params: RigidBodyParams,
+) -> Tensor:  # fmt: skip
+    with torch.no_grad():
+        J = params()[1]
+    return start_states(data, batch, x_k, imu, J, cfg.start_rate)
 
 
 def batch_loss(
@@ -219,18 +236,21 @@ def batch_loss(
     if cfg.variant == "impc" and cfg.impc_coupling == "decoupled":
         # parameters: mpc_plus's residual on the classic samples (no network in this path)
         x_c = batch.estimate
-        x_pred_c = _prediction(cfg, x_c, batch, state.params, mpc)
+        x_s = _start(cfg, data, batch, x_c, data.imu, state.params)
+        x_pred_c = _prediction(cfg, x_c, batch, state.params, mpc, x_s)
         loss = step_loss(imu_next(batch, x_c, data.imu), x_pred_c, cfg.loss).mean()
         it = state.iteration if iteration is None else iteration
         if cfg.consistency_weight > 0 and it >= cfg.consistency_start * cfg.iterations:
             x_k = imu_states(batch, imu)
             with torch.no_grad():
-                x_pred = replay_prediction(x_k, batch.control, state.params, batch.dt_ctrl_s)
+                x_s = _start(cfg, data, batch, x_k, imu, state.params)
+                x_pred = replay_prediction(x_s, batch.control, state.params, batch.dt_ctrl_s)
             cons = step_loss(imu_next(batch, x_k, imu), x_pred, cfg.loss).mean()
             loss = loss + cfg.consistency_weight * cons
     else:
         x_k = batch.estimate if state.denoiser is None else imu_states(batch, imu)
-        x_pred = _prediction(cfg, x_k, batch, state.params, mpc)
+        x_s = _start(cfg, data, batch, x_k, imu.detach(), state.params)
+        x_pred = _prediction(cfg, x_k, batch, state.params, mpc, x_s)
         loss = step_loss(imu_next(batch, x_k, imu), x_pred, cfg.loss).mean()
     if sup is not None and cfg.supervised_weight > 0:
         loss = loss + cfg.supervised_weight * sup

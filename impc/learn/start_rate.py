@@ -1,0 +1,86 @@
+r"""The body rate the model's prediction starts from: the raw sample or the Kalman estimate.
+
+The upper-level residual compares ``x^I_{k+1}`` with ``F_θ(x_k, u_k)``. With ``x_k`` the
+controller's own estimate (rate = the gyro sample at ``t_k``) the residual carries that
+sample's noise, which the logged ``u_k`` reacted to: a closed-loop errors-in-variables bias
+on the inertia, decisive where torques only reject noise (hover flights: −20…−33 %).
+``kalman`` starts the prediction from the steady-state Kalman rate instead
+(:mod:`impc.estimation.rate_filter`, the prediction-error method): measured on 8 hover
+flights with the true inertia at a fixed point of the fit, +1.6/−1.8/−2.8 % instead
+of −22.7/−24.6/−32.6 % (docs/TRAINING.md). The target ``x^I_{k+1}`` is unchanged (its rate
+is the raw sample at ``t_{k+1}``), and the bi-level lower level still re-solves the MPC from
+what the controller saw (:func:`impc.learn.objectives.bilevel_prediction`).
+
+The filter is rerun with the current inertia (detached) at every loss evaluation.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Literal
+
+import torch
+from pydantic import BaseModel, ConfigDict, Field
+from torch import Tensor
+
+from impc.dynamics.state import OMEGA
+from impc.estimation.rate_filter import filtered_rates, steady_gain
+from impc.learn.dataset import StepData
+from impc.sensors.imu import ImuNoiseParams
+
+StartRate = Literal["kalman", "sample"]
+
+_EPSON_ARW = ImuNoiseParams().gyro_white_rad_sqrt_s
+_SIM_PROCESS = 8.73e-2 * math.sqrt(1e-3)  # σ = 8.73e-2 rad/s² per 1 kHz step, as a density
+
+
+class StartRateConfig(BaseModel):
+    """Where the prediction's start rate comes from, and the noise the filter assumes."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    kind: StartRate = Field(
+        "kalman", description="kalman (steady-state Kalman rate) | sample (raw gyro at t_k)"
+    )
+    gyro_white_rad_sqrt_s: float = Field(
+        _EPSON_ARW, ge=0, description="gyro white-noise density (ARW), rad/√s (Epson M-G365)"
+    )
+    process_rad_s_sqrt_s: float = Field(
+        _SIM_PROCESS,
+        ge=0,
+        description="angular-acceleration noise density, rad/s/√s (the simulator's "
+        "8.73e-2 rad/s² per 1 kHz step)",
+    )
+
+    def gain(self, dt_imu_s: float) -> float:
+        """κ for samples ``dt_imu_s`` apart."""
+        return steady_gain(self.gyro_white_rad_sqrt_s, self.process_rad_s_sqrt_s, dt_imu_s)
+
+
+def start_states(
+    data: StepData,
+    batch: StepData,
+    x_k: Tensor,
+    imu: Tensor,
+    inertia_kgm2: Tensor,
+    cfg: StartRateConfig,
+) -> Tensor:
+    """``x_k`` (S, 12) of ``batch`` with ``ω_B`` replaced by the Kalman rate at ``t_k``.
+
+    ``data``: every step of the flights (the filter needs every period's torque); ``batch``:
+    the steps of ``x_k`` (``data`` or a subset of it); ``imu`` (F, n_max, 6): the samples the
+    filter reads. A flight's first step keeps its rate (no sample before it). ``kind:
+    sample`` returns ``x_k``.
+    """
+    if cfg.kind == "sample":
+        return x_k
+    z = filtered_rates(imu[..., :3], data.sample_torque(), inertia_kgm2, cfg.gain(data.dt_imu_s),
+                       data.dt_imu_s)  # fmt: skip
+    prev = batch.sample_index[:, 0] - 1
+    rate = z[batch.flight, prev.clamp(min=0)]
+    out = x_k.detach().clone()
+    out[:, OMEGA] = torch.where((prev >= 0)[:, None], rate, x_k[:, OMEGA].detach())
+    return out
+
+
+__all__ = ["StartRate", "StartRateConfig", "start_states"]
