@@ -33,6 +33,7 @@ generate:
   train:
     scenarios: [hover, tilt_10, tilt_15, tilt_20, impulse_10, step_10]
     flights_per_scenario: 8
+    flights_of: {hover: 96}   # hover torques only reject noise: the 0° inertia needs the data (docs/TRAINING.md)
   test:
     scenarios: [hover, tilt_10, tilt_15, tilt_20, impulse_10, step_10]
     flights_per_scenario: 2
@@ -56,6 +57,10 @@ train:
     learn_off_diagonal: true
     checkpoint_every: 50
     mpc_horizon: 20
+    start_rate:           # the model's start rate: kalman (closed-loop bias removed) | sample
+      kind: kalman
+      gyro_white_rad_sqrt_s: 2.3271e-05   # Epson M-G365 ARW 0.08 deg/sqrt(h)
+      process_rad_s_sqrt_s: 2.7607e-03    # 8.73e-2 rad/s^2 per 1 kHz step
     loss:
       attitude_weight: 1.0e4
       rate_weight: 1.0e3
@@ -89,6 +94,10 @@ train_rounds:             # `impc-pipeline train --rounds`: on-policy rounds, th
     initial_inertia_factor: 1.5
     learn_off_diagonal: true
     mpc_horizon: 20
+    start_rate:
+      kind: kalman
+      gyro_white_rad_sqrt_s: 2.3271e-05
+      process_rad_s_sqrt_s: 2.7607e-03
     loss:
       attitude_weight: 1.0e4
       rate_weight: 1.0e3

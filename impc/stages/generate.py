@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 import polars as pl
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, PositiveInt, model_validator
 
 import impc
 from impc.control.closed_loop import MPCController
@@ -42,6 +42,22 @@ class SplitConfig(StageConfig):
 
     scenarios: list[str] = Field(description="scenario names (files in paths.scenarios_dir)")
     flights_per_scenario: int = Field(ge=1, description="flights (seeds) per scenario")
+    flights_of: dict[str, PositiveInt] = Field(
+        default_factory=dict,
+        description="per-scenario flight counts that replace flights_per_scenario "
+        "(e.g. {hover: 48}: hover carries the least information on the inertia)",
+    )
+
+    @model_validator(mode="after")
+    def _known_scenarios(self) -> SplitConfig:
+        unknown = sorted(set(self.flights_of) - set(self.scenarios))
+        if unknown:
+            raise ValueError(f"flights_of names scenarios not in scenarios: {unknown}")
+        return self
+
+    def count(self, scenario: str) -> int:
+        """Flights of ``scenario``."""
+        return self.flights_of.get(scenario, self.flights_per_scenario)
 
 
 class ControllerConfig(StageConfig):
@@ -117,7 +133,7 @@ def plan(cfg: GenerateConfig, scenarios_dir: Path) -> list[PlannedFlight]:
         sc_cfg: SplitConfig = getattr(cfg, split)
         index = 0
         for sc in load_scenarios(scenarios_dir, sc_cfg.scenarios):
-            for j in range(sc_cfg.flights_per_scenario):
+            for j in range(sc_cfg.count(sc.name)):
                 fid = f"{split}_{sc.name}_{j:03d}"
                 flights.append(PlannedFlight(fid, split, sc, flight_seed(cfg.seed, split, index)))
                 index += 1

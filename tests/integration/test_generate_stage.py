@@ -100,6 +100,8 @@ def test_interrupted_generate_leaves_previous_output(
         (["--set", "batch_size=many"], "generate.batch_size"),
         (["--set", "train.scenarios=[nope]"], "nope.yaml: scenario file not found"),
         (["--params", "missing.yaml"], "missing.yaml: file not found"),
+        (["--set", "train.flights_of={hover: 3}"], "flights_of names scenarios not in"),
+        (["--set", "train.flights_of={tilt: 0}"], "generate.train.flights_of.tilt"),
     ],
 )
 def test_bad_config_is_a_one_line_error(workdir: Path, args: list[str], needle: str) -> None:
@@ -118,3 +120,9 @@ def test_flight_seeds_are_disjoint_between_splits() -> None:
     test = {stage.flight_seed(1, "test", i) for i in range(500)}
     assert len(train) == 500
     assert not train & test
+
+
+def test_flights_of_overrides_the_count_of_one_scenario(workdir: Path) -> None:
+    cfg, _ = stage.load_config(workdir / "params.yaml", ["train.flights_of={gust: 3}"])
+    names = [f.flight_id for f in stage.plan(cfg, workdir / "scenarios") if f.split == "train"]
+    assert names == ["train_tilt_000", "train_tilt_001", *(f"train_gust_{j:03d}" for j in range(3))]
