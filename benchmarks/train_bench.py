@@ -1,11 +1,11 @@
 """Training benchmark: Table-3-like recovery (replay), throughput per objective, time to 1 %.
 
 Usage: ``python benchmarks/train_bench.py [SIM_TRAIN_DIR] [--bilevel-iters N] [--no-table]
-[--no-rounds]``. The trainer settings are ``train.trainer`` of ``pipeline/params.yaml`` (the
-pipeline's), the rounds ``train_rounds``. Time to 1 % is the first iteration whose mass
-error is within 1 %; for the on-policy rounds (the bi-level objective, whose mass oscillates
-while the learning rate is high) also the time after which every later round stays within it.
-Prints the machine and date first. Uses 2 threads.
+[--no-rounds] [--stop-at-1pct]``. The trainer settings are ``train.trainer`` of
+``pipeline/params.yaml`` (the pipeline's), the rounds ``train_rounds``. Time to 1 % is the
+first iteration whose mass error is within 1 %; for the on-policy rounds (the bi-level
+objective, whose mass oscillates while the learning rate is high) also the time after which
+every later round stays within it. Prints the machine and date first. Uses 2 threads.
 """
 
 from __future__ import annotations
@@ -40,16 +40,33 @@ def _subset(data: StepData, scenario: str) -> StepData:
     return data.subset(torch.nonzero(mask).squeeze(-1))
 
 
-def _row(cfg: TrainerConfig, data: StepData) -> tuple[dict[str, float], float, float | None]:
+class _ReachedError(Exception):
+    """Raised by the progress hook to stop a run once the mass is within 1 %."""
+
+    def __init__(self, row: dict[str, float], done: int) -> None:
+        super().__init__("mass within 1 %")
+        self.row, self.done = row, done
+
+
+def _row(
+    cfg: TrainerConfig, data: StepData, stop_at_1pct: bool = False
+) -> tuple[dict[str, float], float, float | None, int]:
+    """Final row, wall s, s to 1 % mass (None: never), iterations run."""
     t0 = time.perf_counter()
     reached: list[float] = []
 
     def tick(done: int, total: int, row: dict[str, float]) -> None:
         if not reached and abs(row.get("mass_err", 1.0)) <= 0.01:
             reached.append(time.perf_counter() - t0)
+            if stop_at_1pct:
+                raise _ReachedError(row, done)
 
-    state = train(data, cfg, progress=tick)
-    return state.curves[-1], time.perf_counter() - t0, reached[0] if reached else None
+    try:
+        state = train(data, cfg, progress=tick)
+        last, done = state.curves[-1], cfg.iterations
+    except _ReachedError as hit:
+        last, done = hit.row, hit.done
+    return last, time.perf_counter() - t0, reached[0] if reached else None, done
 
 
 def _params() -> dict[str, Any]:
@@ -93,6 +110,11 @@ def main() -> None:
     ap.add_argument("--bilevel-steps", type=int, default=128)
     ap.add_argument("--no-table", action="store_true", help="skip the ±50 % table")
     ap.add_argument("--no-rounds", action="store_true", help="skip the on-policy rounds")
+    ap.add_argument(
+        "--stop-at-1pct",
+        action="store_true",
+        help="stop each throughput run once the mass is within 1 % (same schedule)",
+    )
     args = ap.parse_args()
     base = _params()["train"]["trainer"]
     torch.set_num_threads(2)
@@ -114,15 +136,15 @@ def main() -> None:
         cfg = TrainerConfig(**base | {"variant": variant, "objective": obj,
                                       "iterations": iters, "steps_per_batch": spb})  # fmt: skip
         try:
-            last, wall, t1 = _row(cfg, data)
+            last, wall, t1, done = _row(cfg, data, args.stop_at_1pct)
         except Exception as err:  # the offline bilevel run may leave the feasible mass range
             print(f"{variant} {obj}: stopped: {err}")
             continue
-        steps = iters * (spb or data.n_steps)
+        steps = done * (spb or data.n_steps)
         errs = ", ".join(f"{k} {100 * last[k]:+.2f} %" for k in last if k.endswith("_err"))
         print(
-            f"{variant} {obj}: {steps / wall:.0f} steps/s, {wall:.1f} s for {iters} its; "
-            f"1 % mass after {t1 if t1 is None else round(t1, 1)} s; final {errs}"
+            f"{variant} {obj}: {steps / wall:.0f} steps/s, {wall:.1f} s for {done} of {iters} "
+            f"its; 1 % mass after {t1 if t1 is None else round(t1, 1)} s; at the end {errs}"
         )
     if not args.no_rounds:
         for factor in (1.5, 0.5):
@@ -139,7 +161,7 @@ def _table(data: StepData, base: dict[str, Any]) -> None:
             if d.n_steps == 0:
                 continue
             cfg = TrainerConfig(**base | {"initial_mass_factor": f, "initial_inertia_factor": f})
-            last, wall, _ = _row(cfg, d)
+            last, wall, _, _ = _row(cfg, d)
             errs = " | ".join(f"{100 * last[k]:+.2f}" for k in
                               ("mass_err", "Jxx_err", "Jyy_err", "Jzz_err"))  # fmt: skip
             print(f"| {100 * (f - 1):+.0f}% | {label} | {errs} | {wall:.1f} |")
