@@ -27,11 +27,13 @@ from impc.dynamics.state import OMEGA
 from impc.estimation.rate_filter import filtered_rates, steady_gain
 from impc.learn.dataset import StepData
 from impc.sensors.imu import ImuNoiseParams
+from impc.sim.config import SimConfig
 
 StartRate = Literal["kalman", "sample"]
 
 _EPSON_ARW = ImuNoiseParams().gyro_white_rad_sqrt_s
-_SIM_PROCESS = 8.73e-2 * math.sqrt(1e-3)  # σ = 8.73e-2 rad/s² per 1 kHz step, as a density
+_SIM = SimConfig()  # σ of the angular-acceleration noise per physics step, as a density
+_SIM_PROCESS = _SIM.attitude_noise_std_rad_s2 * math.sqrt(_SIM.physics_dt_s)
 
 
 class StartRateConfig(BaseModel):

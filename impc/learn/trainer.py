@@ -203,6 +203,7 @@ def _start(
     cfg: TrainerConfig, data: StepData, batch: StepData, x_k: Tensor, imu: Tensor,
     params: RigidBodyParams,
 ) -> Tensor:  # fmt: skip
+    """``x_k`` with the start rate of ``cfg.start_rate`` under the current (detached) inertia."""
     with torch.no_grad():
         J = params()[1]
     return start_states(data, batch, x_k, imu, J, cfg.start_rate)
