@@ -15,7 +15,7 @@ stages:
       - impc/io
       - impc/metrics
       - impc/stages/generate.py
-      - impc/stages/config.py
+      - impc/config.py
     params:
       - pipeline/params.yaml:
           - generate
@@ -28,14 +28,11 @@ stages:
     cmd: impc-pipeline ingest --params pipeline/params.yaml
     deps:
       - ${paths.sources_file}
-      - ../shared/data/real/px4_real_flight_stabilized.ulg
-      - ../shared/data/real/px4_sitl_mission_groundtruth.ulg
-      - ../shared/data/real/px4_handheld_tilt.ulg
-      - ../shared/data/real/ros1_husky_imu.bag
+      - ${paths.samples_dir}
       - impc/ingest
       - impc/io
       - impc/stages/ingest.py
-      - impc/stages/config.py
+      - impc/config.py
     params:
       - pipeline/params.yaml:
           - ingest
@@ -57,7 +54,7 @@ stages:
         - impc/io
         - impc/report
         - impc/stages/train.py
-        - impc/stages/config.py
+        - impc/config.py
       params:
         - pipeline/params.yaml:
             - train
@@ -80,7 +77,7 @@ stages:
       - impc/stages/train_rounds.py
       - impc/stages/train.py
       - impc/stages/generate.py
-      - impc/stages/config.py
+      - impc/config.py
     params:
       - pipeline/params.yaml:
           - train_rounds

@@ -11,8 +11,8 @@ import typer
 from pydantic import BaseModel
 
 import impc
+from impc.config import describe_fields
 from impc.errors import ImpcError
-from impc.stages.config import describe_fields
 from impc.stages.evaluate import EvalConfig
 from impc.stages.evaluate_rotorpy import EvalRotorPyConfig
 from impc.stages.generate import GenerateConfig
@@ -210,7 +210,7 @@ def _evaluate_rotorpy(params: Path, overrides: list[str], compare: bool) -> None
     from impc.stages import evaluate_rotorpy as stage
 
     if compare:
-        from impc.stages.config import load_section
+        from impc.config import load_section
 
         paths = load_section(stage.RotorPyPaths, params, "paths")
         stage.compare(paths)

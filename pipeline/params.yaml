@@ -4,6 +4,7 @@
 paths:
   scenarios_dir: pipeline/scenarios
   sources_file: pipeline/sources.yaml
+  samples_dir: datasets/samples   # the sample real logs, tracked by git (MANIFEST.md, licences)
   sim_dir: datasets/sim
   real_dir: datasets/real
   models_dir: datasets/models

@@ -2,19 +2,19 @@
 # topics: source topic (ULog: message name) -> schema topic; omitted: defaults of the kind.
 sources:
   - name: px4_real_flight_stabilized
-    file: ../shared/data/real/px4_real_flight_stabilized.ulg
+    file: datasets/samples/px4_real_flight_stabilized.ulg
     kind: ulog
     segment: {select: in_air}
   - name: px4_sitl_mission_groundtruth
-    file: ../shared/data/real/px4_sitl_mission_groundtruth.ulg
+    file: datasets/samples/px4_sitl_mission_groundtruth.ulg
     kind: ulog
     segment: {select: in_air}
   - name: px4_handheld_tilt
-    file: ../shared/data/real/px4_handheld_tilt.ulg
+    file: datasets/samples/px4_handheld_tilt.ulg
     kind: ulog
     segment: {select: all}  # never armed: the whole log
   - name: ros1_husky_imu
-    file: ../shared/data/real/ros1_husky_imu.bag
+    file: datasets/samples/ros1_husky_imu.bag
     kind: ros1
     topics:
       /imu/data: /imu

@@ -4,11 +4,11 @@ Example::
 
     sources:
       - name: px4_real_flight
-        file: ../shared/data/real/px4_real_flight_stabilized.ulg
+        file: datasets/samples/px4_real_flight_stabilized.ulg
         kind: ulog
         segment: {select: in_air}
       - name: husky
-        file: ../shared/data/real/ros1_husky_imu.bag
+        file: datasets/samples/ros1_husky_imu.bag
         kind: ros1
         topics: {/imu/data: /imu, /husky_velocity_controller/odom: /estimate}
 
@@ -24,14 +24,14 @@ from typing import Literal
 
 from pydantic import Field, field_validator, model_validator
 
+from impc.config import StrictConfig
 from impc.io import schema
-from impc.stages.config import StageConfig
 
 Kind = Literal["ros1", "ros2", "ulog"]
 Selection = Literal["all", "armed", "in_air"]
 
 
-class SegmentConfig(StageConfig):
+class SegmentConfig(StrictConfig):
     """Which part of the log becomes the flight."""
 
     select: Selection = Field(
@@ -50,7 +50,7 @@ class SegmentConfig(StageConfig):
         return v
 
 
-class QualityConfig(StageConfig):
+class QualityConfig(StrictConfig):
     """Thresholds of the timestamp checks (see :mod:`impc.ingest.quality`)."""
 
     gap_factor: float = Field(2.5, gt=1.0, description="gap: step > gap_factor x median step")
@@ -60,7 +60,7 @@ class QualityConfig(StageConfig):
     )
 
 
-class SourceConfig(StageConfig):
+class SourceConfig(StrictConfig):
     """One real log."""
 
     name: str = Field(
@@ -103,7 +103,7 @@ class SourceConfig(StageConfig):
         return {src: schema.TOPIC_SPECS[dst].field for src, dst in self.topics.items()}
 
 
-class SourcesFile(StageConfig):
+class SourcesFile(StrictConfig):
     """The whole ``sources.yaml``."""
 
     sources: list[SourceConfig] = Field(min_length=1)

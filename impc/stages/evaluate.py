@@ -17,6 +17,7 @@ from typing import Any
 import polars as pl
 from pydantic import BaseModel, ConfigDict, Field
 
+from impc.config import StrictConfig, load_section
 from impc.control.mpc import MPCConfig
 from impc.dynamics.vehicle import VehicleParams
 from impc.errors import ConfigError, ImpcError
@@ -38,10 +39,9 @@ from impc.report.tables import (
 from impc.sim.config import SimConfig
 from impc.sim.scenario import Scenario, load_scenario
 from impc.sim.simulator import SimResult
-from impc.stages.config import StageConfig, load_section
 
 
-class SweepConfig(StageConfig):
+class SweepConfig(StrictConfig):
     """The wind-speed sweep."""
 
     impulse: str = Field("impulse_10", description="template scenario of the impulse sweep")
@@ -49,7 +49,7 @@ class SweepConfig(StageConfig):
     speeds_m_s: list[float] = Field(description="wind speeds flown, m/s, increasing")
 
 
-class EvalConfig(StageConfig):
+class EvalConfig(StrictConfig):
     """Section ``eval`` of ``params.yaml``."""
 
     seed: int = Field(description="stage seed (flights are disjoint from generate's)")

@@ -19,6 +19,7 @@ from typing import Any
 import polars as pl
 from pydantic import BaseModel, ConfigDict, Field
 
+from impc.config import StrictConfig, load_section
 from impc.control.mpc import MPCConfig
 from impc.dynamics.vehicle import VehicleParams
 from impc.errors import ConfigError, ImpcError
@@ -32,13 +33,12 @@ from impc.sim.config import SimConfig
 from impc.sim.rotorpy_imu import ImuSource
 from impc.sim.rotorpy_vehicle import AIRFRAMES, airframe
 from impc.sim.scenario import load_scenario
-from impc.stages.config import StageConfig, load_section
 
 RUNS_DIR = "runs"
 REPORT_DIR = "report"
 
 
-class DrydenConfig(StageConfig):
+class DrydenConfig(StrictConfig):
     """Dryden turbulence cells (RotorPy's ``DrydenGust``)."""
 
     template: str = Field("hover", description="scenario the turbulence is added to")
@@ -46,7 +46,7 @@ class DrydenConfig(StageConfig):
     altitude_m: float = Field(10.0, gt=0, description="operating altitude of the length scales, m")
 
 
-class EvalRotorPyConfig(StageConfig):
+class EvalRotorPyConfig(StrictConfig):
     """Section ``eval_rotorpy`` of ``params.yaml``."""
 
     seed: int = Field(description="stage seed (same as eval.seed: the same flight seeds)")

@@ -20,6 +20,7 @@ import polars as pl
 from pydantic import BaseModel, ConfigDict, Field, PositiveInt, model_validator
 
 import impc
+from impc.config import StrictConfig, load_section
 from impc.control.closed_loop import MPCController
 from impc.control.mpc import MPCConfig
 from impc.dynamics.vehicle import VehicleParams
@@ -31,13 +32,12 @@ from impc.sim.config import FlightSpec, SimConfig
 from impc.sim.recording import flight_log
 from impc.sim.scenario import Scenario, load_scenarios
 from impc.sim.simulator import fly
-from impc.stages.config import StageConfig, load_section
 
 SPLITS = ("train", "test")
 INDEX_FILE = "flights.parquet"
 
 
-class SplitConfig(StageConfig):
+class SplitConfig(StrictConfig):
     """Which scenarios a split flies, and how many flights of each."""
 
     scenarios: list[str] = Field(description="scenario names (files in paths.scenarios_dir)")
@@ -60,7 +60,7 @@ class SplitConfig(StageConfig):
         return self.flights_of.get(scenario, self.flights_per_scenario)
 
 
-class ControllerConfig(StageConfig):
+class ControllerConfig(StrictConfig):
     """The data-collection controller: IMU+MPC with the initial-guess parameters."""
 
     mass_factor: float = Field(1.5, gt=0, description="believed mass = true mass × factor")
@@ -69,7 +69,7 @@ class ControllerConfig(StageConfig):
     dt_s: float = Field(0.02, gt=0, description="MPC step, s (the control period)")
 
 
-class NoiseConfig(StageConfig):
+class NoiseConfig(StrictConfig):
     """Simulator noise (paper §4.1); see docs/SIMULATOR.md."""
 
     control_noise_std: float = Field(1e-4, ge=0, description="σ added to [T, τ] at 1 kHz")
@@ -80,7 +80,7 @@ class NoiseConfig(StageConfig):
     noise_free: bool = Field(False, description="switch every noise source off")
 
 
-class GenerateConfig(StageConfig):
+class GenerateConfig(StrictConfig):
     """Section ``generate`` of ``params.yaml``."""
 
     seed: int = Field(description="stage seed; each flight's seed derives from it")

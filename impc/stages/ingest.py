@@ -13,15 +13,15 @@ from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from impc.config import StrictConfig, load_section, read_yaml, validate
 from impc.errors import ConfigError
 from impc.ingest.convert import ingest_source
 from impc.ingest.sources import QualityConfig, Selection, SourceConfig, SourcesFile
 from impc.io.flight import FlightLog
 from impc.io.writer import write_flight
-from impc.stages.config import StageConfig, load_section, read_yaml, validate
 
 
-class IngestConfig(StageConfig):
+class IngestConfig(StrictConfig):
     """Section ``ingest`` of ``params.yaml``."""
 
     only: list[str] = Field(

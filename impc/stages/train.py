@@ -26,6 +26,7 @@ import torch
 from pydantic import BaseModel, ConfigDict, Field
 from safetensors.torch import save_file
 
+from impc.config import StrictConfig, load_section
 from impc.io.atomic import atomic_dir
 from impc.learn.dataset import StepData, load_steps
 from impc.learn.trainer import (
@@ -40,12 +41,11 @@ from impc.learn.trainer import (
     train,
 )
 from impc.report.figures import curves
-from impc.stages.config import StageConfig, load_section
 
 CURVES_FILE = "curves.csv"
 
 
-class TrainStageConfig(StageConfig):
+class TrainStageConfig(StrictConfig):
     """Section ``train`` of ``params.yaml``: the trainer settings plus where the logs are."""
 
     data_dir: Path | None = Field(None, description="flights folder (None: <sim_dir>/train)")

@@ -10,8 +10,8 @@ from pathlib import Path
 
 from pydantic import BaseModel, ConfigDict
 
+from impc.config import load_section
 from impc.learn.ppo import PPOTrainConfig, PPOTrainResult, train_ppo
-from impc.stages.config import load_section
 
 
 class PPOPaths(BaseModel):

@@ -33,6 +33,7 @@ import torch
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 from safetensors.torch import save_file
 
+from impc.config import StrictConfig, load_section
 from impc.io.atomic import atomic_dir
 from impc.io.reader import read_flight
 from impc.io.schema import TOPIC_CONTROL, TOPIC_IMU
@@ -45,14 +46,13 @@ from impc.learn.real_attitude import (
     truth_track,
 )
 from impc.learn.real_replay import RealReplayConfig, replay_data, replay_report, train_replay
-from impc.stages.config import StageConfig, load_section
 
 OUT_NAME = "effectiveness"
 Tick = Callable[[int, int, dict[str, float]], None]
 TaskFactory = Callable[[str, int], Tick]
 
 
-class TrainRealConfig(StageConfig):
+class TrainRealConfig(StrictConfig):
     """Section ``train_real`` of ``params.yaml``."""
 
     sources: list[str] = Field(description="ingested sources (folders of paths.real_dir)")

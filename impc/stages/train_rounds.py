@@ -19,6 +19,7 @@ from pathlib import Path
 from pydantic import BaseModel, ConfigDict, Field
 from safetensors.torch import save_file
 
+from impc.config import StrictConfig, load_section
 from impc.dynamics.vehicle import VehicleParams
 from impc.io.atomic import atomic_dir
 from impc.learn.rounds import (
@@ -38,12 +39,11 @@ from impc.learn.trainer import (
 )
 from impc.sim.config import SimConfig
 from impc.sim.scenario import load_scenarios
-from impc.stages.config import StageConfig, load_section
 from impc.stages.generate import NoiseConfig
 from impc.stages.train import summary, tensors, write_curves
 
 
-class TrainRoundsConfig(StageConfig):
+class TrainRoundsConfig(StrictConfig):
     """Section ``train_rounds`` of ``params.yaml``."""
 
     rounds: RoundsConfig

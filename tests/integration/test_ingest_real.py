@@ -14,15 +14,14 @@ from rosbags.highlevel import AnyReader
 from typer.testing import CliRunner
 
 from impc.cli import app
+from impc.config import load_section
 from impc.errors import ImpcError, LogError
 from impc.ingest.frames import vec_frd_to_flu
 from impc.io.reader import read_flight
-from impc.stages.config import load_section
 from impc.stages.ingest import IngestConfig, IngestPaths, ingest_file, load_sources, run
 
 REPO = Path(__file__).resolve().parents[2]
-REAL = REPO / "../shared/data/real"
-pytestmark = pytest.mark.skipif(not REAL.is_dir(), reason="../shared/data/real not present")
+REAL = REPO / "datasets" / "samples"
 ULOGS = ["px4_real_flight_stabilized", "px4_sitl_mission_groundtruth", "px4_handheld_tilt"]
 
 

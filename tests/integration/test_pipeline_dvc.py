@@ -1,8 +1,8 @@
 """The whole pipeline under DVC on the smoke parameters: runs, skips, reruns only what changed.
 
-A scratch copy of the repository (code, pipeline/, dvc.yaml) gets `dvc init --no-scm` and
-`pipeline/params-smoke.yaml` as its params file; `../shared` is linked beside it when it is
-present so that the ingest stage finds the real logs.
+A scratch copy of the working tree (code, pipeline/, the sample logs, dvc.yaml) gets
+`dvc init --no-scm` and `pipeline/params-smoke.yaml` as its params file. The bare-clone
+check of the committed tree is `test_bare_clone.py`.
 """
 
 from __future__ import annotations
@@ -17,7 +17,6 @@ import pytest
 import yaml
 
 ROOT = Path(__file__).resolve().parents[2]
-SHARED = ROOT.parent / "shared" / "data" / "real"
 
 
 def _dvc(repo: Path, *args: str) -> str:
@@ -35,21 +34,16 @@ def scratch_repo(tmp: Path) -> Path:
     shutil.copytree(ROOT / "pipeline", repo / "pipeline")
     shutil.copy(ROOT / "dvc.yaml", repo / "dvc.yaml")
     shutil.copy(ROOT / ".dvcignore", repo / ".dvcignore")
+    shutil.copytree(ROOT / "datasets" / "samples", repo / "datasets" / "samples")
     shutil.copy(ROOT / "pipeline" / "params-smoke.yaml", repo / "pipeline" / "params.yaml")
-    if SHARED.is_dir():
-        (tmp / "shared").symlink_to(SHARED.parent.parent, target_is_directory=True)
     _dvc(repo, "init", "--no-scm", "-q", "--force")
     return repo
-
-
-def _targets() -> list[str]:
-    return [] if SHARED.is_dir() else ["eval"]  # without the real logs: all but ingest
 
 
 @pytest.fixture(scope="module")
 def smoke(tmp_path_factory: pytest.TempPathFactory) -> Path:
     repo = scratch_repo(tmp_path_factory.mktemp("dvc"))
-    _dvc(repo, "repro", *_targets())
+    _dvc(repo, "repro")
     return repo
 
 
@@ -66,7 +60,7 @@ def test_smoke_pipeline_produces_the_report(smoke: Path) -> None:
 
 
 def test_nothing_changed_skips_every_stage(smoke: Path) -> None:
-    out = _dvc(smoke, "repro", *_targets())
+    out = _dvc(smoke, "repro")
     assert "Running stage" not in out
     assert "didn't change, skipping" in out
 
@@ -80,7 +74,7 @@ def test_one_param_reruns_only_its_dependents(smoke: Path) -> None:
     assert "eval:" in status
     for stage in ("generate:", "train@mpc_plus:", "train_ppo:"):
         assert stage not in status
-    out = _dvc(smoke, "repro", *_targets())
+    out = _dvc(smoke, "repro")
     assert "Running stage 'eval'" in out
     assert "Running stage 'generate'" not in out
     assert "Running stage 'train@impc'" not in out
@@ -97,7 +91,7 @@ def test_two_clean_runs_give_identical_output_hashes(tmp_path: Path) -> None:
     for name in ("a", "b"):
         (tmp_path / name).mkdir()
         repo = scratch_repo(tmp_path / name)
-        _dvc(repo, "repro", *_targets())
+        _dvc(repo, "repro")
         lock = yaml.safe_load((repo / "dvc.lock").read_text())
         locks.append({s: [o["md5"] for o in v.get("outs", [])] for s, v in lock["stages"].items()})
     assert locks[0] == locks[1]

@@ -9,14 +9,7 @@ import pytest
 from impc.errors import LogError
 from impc.stages.train_real import TrainRealConfig, TrainRealPaths, run
 
-REPO = Path(__file__).resolve().parents[2]
-REAL = REPO / "../shared/data/real"
-INGESTED = REPO / "datasets" / "real"
 SITL = "px4_sitl_mission_groundtruth"
-pytestmark = pytest.mark.skipif(
-    not REAL.is_dir() or not (INGESTED / SITL).is_dir(),
-    reason="no real data (../shared/data/real, then `impc-pipeline ingest`)",
-)
 SMALL = {"encoder_width": 8, "decoder_width": 8}
 
 
@@ -32,10 +25,10 @@ def _quiet(_description: str, _total: int):  # type: ignore[no-untyped-def]
     return lambda *_: None
 
 
-def test_sitl_report_and_bytes(tmp_path: Path) -> None:
+def test_sitl_report_and_bytes(ingested_samples: Path, tmp_path: Path) -> None:
     outs = []
     for k in range(2):
-        paths = TrainRealPaths(real_dir=INGESTED, models_dir=tmp_path / str(k))
+        paths = TrainRealPaths(real_dir=ingested_samples, models_dir=tmp_path / str(k))
         reps = run(_cfg([SITL]), paths, _quiet)
         outs.append(paths.models_dir / "effectiveness")
     rep = reps[SITL]
@@ -57,14 +50,12 @@ def test_sitl_report_and_bytes(tmp_path: Path) -> None:
         assert (outs[0] / n).read_bytes() == (outs[1] / n).read_bytes(), n
 
 
-def test_attitude_source_without_ground_truth(tmp_path: Path) -> None:
+def test_attitude_source_without_ground_truth(ingested_samples: Path, tmp_path: Path) -> None:
     real = "px4_real_flight_stabilized"
-    if not (INGESTED / real).is_dir():
-        pytest.skip("px4_real_flight_stabilized not ingested")
     cfg = _cfg([real]).model_copy(update={"replay": _cfg([]).replay.model_copy(
         update={"enabled": False})})  # fmt: skip
     with pytest.raises(LogError, match=f"^{real}: no ground truth for the attitude RMSE"):
-        run(cfg, TrainRealPaths(real_dir=INGESTED, models_dir=tmp_path), _quiet)
+        run(cfg, TrainRealPaths(real_dir=ingested_samples, models_dir=tmp_path), _quiet)
     assert not (tmp_path / "effectiveness").exists()
 
 

@@ -14,9 +14,6 @@ from impc.learn.effectiveness import (
     steps_from_arrays,
 )
 
-REAL = Path("/work/shared/data/real")
-INGESTED = Path(__file__).parents[3] / "datasets" / "real" / "px4_real_flight_stabilized"
-
 
 def _synthetic(seed: int = 0) -> tuple[np.ndarray, ...]:
     """20 s at 200 Hz IMU / 50 Hz control: ω̇ = g_τ u_τ + c_τ, f_z = g_T u_T, noisy gyro."""
@@ -55,13 +52,11 @@ def test_known_gains_are_recovered() -> None:
     assert fit["specific_force_rmse_m_s2"] < 0.5 * init["specific_force_rmse_m_s2"]
 
 
-@pytest.mark.skipif(not REAL.is_dir() or not INGESTED.is_dir(),
-                    reason="no real data (run `impc-pipeline ingest` first)")  # fmt: skip
-def test_real_px4_flight_fit() -> None:
+def test_real_px4_flight_fit(ingested_samples: Path) -> None:
     from impc.io.reader import read_flight
     from impc.learn.effectiveness import steps_from_log
 
-    steps = steps_from_log(read_flight(INGESTED))
+    steps = steps_from_log(read_flight(ingested_samples / "px4_real_flight_stabilized"))
     rep = fit_report(steps, EffectivenessConfig())
     init, fit = rep["heldout_initial"], rep["heldout_fitted"]
     assert isinstance(init, dict)

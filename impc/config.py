@@ -1,8 +1,10 @@
-"""Typed stage configuration read from ``pipeline/params.yaml`` (one section per stage).
+"""The config layer at the bottom of the library: strict typed models read from YAML.
 
-Every stage config is a pydantic model with ``extra="forbid"``; its field descriptions are
-the documentation that ``--help`` prints. Unknown keys, wrong types and missing files are
-:class:`~impc.errors.ConfigError` with a one-line message naming the file and the key.
+The library (ingest sources, scenarios) and the stages (one section of
+``pipeline/params.yaml`` each) share it. Every config is a pydantic model with
+``extra="forbid"``; its field descriptions are the documentation that ``--help`` prints.
+Unknown keys, wrong types and missing files are :class:`~impc.errors.ConfigError` with a
+one-line message naming the file and the key.
 """
 
 from __future__ import annotations
@@ -16,8 +18,8 @@ from pydantic import BaseModel, ConfigDict, ValidationError
 from impc.errors import ConfigError
 
 
-class StageConfig(BaseModel):
-    """Base for stage configs: unknown keys are errors, values are validated on assignment."""
+class StrictConfig(BaseModel):
+    """Base for every config: unknown keys are errors, values are validated on assignment."""
 
     model_config = ConfigDict(extra="forbid", validate_assignment=True, frozen=False)
 
@@ -131,7 +133,7 @@ def describe_fields(model: type[BaseModel], prefix: str = "") -> str:
 
 
 __all__ = [
-    "StageConfig",
+    "StrictConfig",
     "apply_overrides",
     "describe_fields",
     "load_section",
