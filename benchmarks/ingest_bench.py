@@ -18,7 +18,7 @@ from pyulog import ULog
 from impc.stages.ingest import ingest_file
 
 REPO = Path(__file__).resolve().parents[1]
-DEFAULT = REPO / "../shared/data/real/px4_real_flight_stabilized.ulg"
+DEFAULT = REPO / "datasets" / "samples" / "px4_real_flight_stabilized.ulg"
 REPEATS = 5
 
 

@@ -8,17 +8,10 @@ from pathlib import Path
 from typing import Annotated, Any, ParamSpec, TypeVar
 
 import typer
-from pydantic import BaseModel
+from typer.core import TyperCommand
 
 import impc
-from impc.config import describe_fields
 from impc.errors import ImpcError
-from impc.stages.evaluate import EvalConfig
-from impc.stages.evaluate_rotorpy import EvalRotorPyConfig
-from impc.stages.generate import GenerateConfig
-from impc.stages.ingest import IngestConfig
-from impc.stages.train import TrainStageConfig
-from impc.stages.train_rounds import TrainRoundsConfig
 
 P = ParamSpec("P")
 R = TypeVar("R")
@@ -28,6 +21,7 @@ app = typer.Typer(
     help="Imperative MPC for UAV attitude control: generate, ingest, train, eval.",
     no_args_is_help=True,
     add_completion=False,
+    rich_markup_mode=None,  # click's plain help: rich loads only with a progress bar
 )
 
 
@@ -56,16 +50,37 @@ def version() -> None:
     typer.echo(impc.__version__)
 
 
-def _keys(model: type[BaseModel], section: str) -> str:
-    """``--help`` epilog: every key of the stage's params section, from the field docs."""
-    lines = describe_fields(model).splitlines()
-    return (
-        f"Config keys (section {section!r} of --params; override with --set KEY=VALUE):\n\n"
-        + "\n\n".join(lines)
-    )
+def _config_keys(*sections: tuple[str, str]) -> type[TyperCommand]:
+    """A command class whose ``--help`` epilog lists every key of its params sections.
+
+    ``sections`` are (model name in :mod:`impc.stages.sections`, params section). The models
+    load only when the help is shown, so neither ``--help`` of the app nor a command that
+    runs pays for them; they import no torch, numba or simulator either way.
+    """
+
+    class _WithKeys(TyperCommand):
+        @property
+        def epilog(self) -> str:
+            from impc.config import describe_fields
+            from impc.stages import sections as models
+
+            parts = []
+            for model, section in sections:
+                keys = describe_fields(getattr(models, model)).splitlines()
+                parts.append(
+                    f"Config keys (section {section!r} of --params; override with "
+                    "--set KEY=VALUE):\n\n" + "\n\n".join(keys)
+                )
+            return "\n\n".join(parts)
+
+        @epilog.setter
+        def epilog(self, _value: str | None) -> None:
+            """click's constructor sets ``epilog``; the property computes it instead."""
+
+    return _WithKeys
 
 
-@app.command(epilog=_keys(IngestConfig, "ingest"))
+@app.command(cls=_config_keys(("IngestConfig", "ingest")))
 @user_errors
 def ingest(
     file: Annotated[
@@ -122,7 +137,7 @@ PARAMS_OPT = typer.Option(help="the pipeline's params file")
 SET_OPT = typer.Option("--set", help="override a key of the stage's section: KEY=VALUE")
 
 
-@app.command(epilog=_keys(GenerateConfig, "generate"))
+@app.command(cls=_config_keys(("GenerateConfig", "generate")))
 @user_errors
 def generate(
     params: Annotated[Path, PARAMS_OPT] = Path("pipeline/params.yaml"),
@@ -155,10 +170,9 @@ def generate(
     Console().print(table)
 
 
-_EVAL_KEYS = _keys(EvalConfig, "eval") + "\n\n" + _keys(EvalRotorPyConfig, "eval_rotorpy")
-
-
-@app.command("eval", epilog=_EVAL_KEYS)
+@app.command(
+    "eval", cls=_config_keys(("EvalConfig", "eval"), ("EvalRotorPyConfig", "eval_rotorpy"))
+)
 @user_errors
 def evaluate(
     params: Annotated[Path, PARAMS_OPT] = Path("pipeline/params.yaml"),
@@ -235,7 +249,7 @@ def _evaluate_rotorpy(params: Path, overrides: list[str], compare: bool) -> None
 
 
 @app.command(
-    epilog=_keys(TrainStageConfig, "train") + "\n\n" + _keys(TrainRoundsConfig, "train_rounds")
+    cls=_config_keys(("TrainStageConfig", "train"), ("TrainRoundsConfig", "train_rounds"))
 )
 @user_errors
 def train(

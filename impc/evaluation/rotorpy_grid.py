@@ -33,8 +33,7 @@ from impc.estimation.strapdown_fast import FastStrapdown
 from impc.evaluation.grid import Cell, duration_batches
 from impc.evaluation.variants import Flyable
 from impc.metrics.flight import flight_metrics
-from impc.sim.config import FlightSpec, SimConfig
-from impc.sim.rotorpy_imu import ImuSource
+from impc.sim.config import FlightSpec, ImuSource, SimConfig
 from impc.sim.rotorpy_plant import fly_rotorpy, scenario_wind
 from impc.sim.rotorpy_rng import LegacyStream, stream_seed
 from impc.sim.rotorpy_vehicle import Airframe

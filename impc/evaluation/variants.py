@@ -14,36 +14,16 @@ from __future__ import annotations
 import json
 from collections.abc import Callable
 from dataclasses import dataclass
-from enum import StrEnum
 from pathlib import Path
 
 from impc.control.closed_loop import MPCController
 from impc.control.mpc import MPCConfig
 from impc.dynamics.vehicle import VehicleParams
 from impc.errors import ImpcError
+from impc.evaluation.names import MODEL_OF, Variant
 from impc.sim.simulator import Controller, EstimatorFactory
 
 LEARNED_PARAMS_FILE = "learned_params.json"
-
-
-class Variant(StrEnum):
-    """Evaluated variants (report keys)."""
-
-    IMU_MPC = "imu_mpc"
-    IMU_PLUS_MPC = "imu_plus_mpc"
-    IMU_MPC_PLUS = "imu_mpc_plus"
-    IMPC = "impc"
-    PPO = "ppo"
-
-
-# Which trained model (models_dir/<name>) each variant needs.
-MODEL_OF: dict[Variant, str | None] = {
-    Variant.IMU_MPC: None,
-    Variant.IMU_PLUS_MPC: "imu_plus",
-    Variant.IMU_MPC_PLUS: "mpc_plus",
-    Variant.IMPC: "impc",
-    Variant.PPO: "ppo",
-}
 
 
 @dataclass(frozen=True)

@@ -15,23 +15,10 @@ import itertools
 from typing import NamedTuple
 
 import torch
-from pydantic import BaseModel, ConfigDict, Field
 from torch import Tensor, nn
 
 from impc.dynamics.state import GRAVITY_M_S2
-
-
-class DenoiserConfig(BaseModel):
-    """Architecture of the denoiser."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    window: int = Field(10, ge=1, description="IMU samples seen per correction (causal)")
-    encoder_width: int = Field(64, ge=1, description="width of the 3 encoder layers")
-    decoder_width: int = Field(64, ge=1, description="width of the decoder hidden layer")
-    gyro_scale_rad_s: float = Field(0.01, gt=0, description="output scale of δω, rad/s")
-    accel_scale_m_s2: float = Field(0.1, gt=0, description="output scale of δf, m/s²")
-    covariance_head: bool = Field(False, description="also predict per-channel log-variance")
+from impc.learn.config import DenoiserConfig
 
 
 class Denoised(NamedTuple):

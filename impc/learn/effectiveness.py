@@ -28,31 +28,13 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from pydantic import BaseModel, ConfigDict, Field
 
 from impc.errors import LogError
 from impc.io.flight import FlightLog
 from impc.io.schema import TOPIC_CONTROL
+from impc.learn.config import EffectivenessConfig
 
 F64 = npt.NDArray[np.float64]
-
-
-class EffectivenessConfig(BaseModel):
-    """How to fit the effectiveness gains (and the initial guess they are compared with)."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    holdout_fraction: float = Field(0.2, gt=0, lt=1, description="last part held out (time)")
-    delay_steps: int = Field(0, ge=0, description="control delay d, control steps")
-    thrust_offset: bool = Field(
-        False, description="fit c_T too (False: f_z = g_T u_T, zero setpoint → zero thrust)"
-    )
-    initial_thrust_gain_m_s2: float = Field(
-        19.6, gt=0, description="initial guess g_T: hover (1 g) at half throttle"
-    )
-    initial_torque_gain_rad_s2: tuple[float, float, float] = Field(
-        (20.0, 20.0, 5.0), description="initial guess g_τ per axis, rad/s² per unit"
-    )
 
 
 @dataclass(frozen=True)

@@ -18,10 +18,7 @@ to steps with unmodelled wind torques, which real logs cannot flag).
 
 from __future__ import annotations
 
-from typing import Literal
-
 import torch
-from pydantic import BaseModel, ConfigDict, Field
 from torch import Tensor
 
 from impc.control.mpc import MPC
@@ -31,27 +28,8 @@ from impc.dynamics.rotation import euler_to_matrix, matrix_to_euler
 from impc.dynamics.state import EULER, GRAVITY_M_S2, OMEGA, POS, VEL
 from impc.estimation.preintegration import preintegrate, propagate_state, rotation_error
 from impc.estimation.strapdown import integrate
+from impc.learn.config import BilevelGradient, LossConfig, Robust
 from impc.learn.dataset import StepData
-
-Robust = Literal["l2", "squared", "huber", "cauchy"]
-
-
-class LossConfig(BaseModel):
-    """Weights of the upper-level terms (inverse scales) and the robust function ρ."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    attitude_weight: float = Field(1.0e4, ge=0, description="1/scale of attitude error, 1/rad")
-    rate_weight: float = Field(1.0e3, ge=0, description="1/scale of rate error, s/rad")
-    velocity_weight: float = Field(1.0e3, ge=0, description="1/scale of velocity error, s/m")
-    position_weight: float = Field(0.0, ge=0, description="1/scale of position error, 1/m")
-    robust: Robust = Field("huber", description="ρ: l2 (paper's norm), squared, huber or cauchy")
-    huber_delta: float = Field(2.0, gt=0, description="Huber/Cauchy scale δ on w‖e‖")
-    supervised_robust: Robust = Field(
-        "squared",
-        description="ρ of the AirIMU supervision (ground truth has no unmodelled outliers; "
-        "a redescending ρ there ignores the high-rate steps the network should correct)",
-    )
 
 
 def residuals(x_meas: Tensor, x_pred: Tensor) -> dict[str, Tensor]:
@@ -150,9 +128,6 @@ def replay_prediction(x_k: Tensor, u_k: Tensor, params: RigidBodyParams, dt_s: f
     """``F_RK4,θ(x^I_k, u_k)`` (S, 12) under the logged control ``u_k`` (S, 4)."""
     m, J = params()
     return rk4_step(x_k.detach(), u_k, m, J, dt_s)
-
-
-BilevelGradient = Literal["implicit", "first_order"]
 
 
 def bilevel_prediction(

@@ -33,13 +33,13 @@ import numpy as np
 import numpy.typing as npt
 import stable_baselines3
 import torch
-from pydantic import BaseModel, ConfigDict, Field
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from torch import Tensor
 
 from impc.dynamics.vehicle import VehicleParams
 from impc.io.atomic import atomic_dir
+from impc.learn.config import PPOTrainConfig
 from impc.learn.ppo_env import ACT_SIZE, HoverVecEnv, PPOEnvConfig, action_to_wrench, observe
 from impc.sim.config import SimConfig
 
@@ -57,38 +57,6 @@ CURVE_COLUMNS = (
 )
 Policy = Callable[[npt.NDArray[np.float32]], npt.NDArray[np.float32]]
 """Observations (B, 15) -> normalised actions (B, 4)."""
-
-
-class PPOTrainConfig(BaseModel):
-    """PPO training run (unknown keys are errors)."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    total_timesteps: int = Field(600_000, ge=1, description="env steps (control periods) to train")
-    n_envs: int = Field(16, ge=1, description="flights simulated together per rollout step")
-    seed: int = Field(0, ge=0, description="seeds SB3, torch and the episode draws")
-    env: PPOEnvConfig = Field(
-        PPOEnvConfig(), description="episodes (episode_s, max_initial_deg, max_wind_m_s), reward"
-    )
-    learning_rate: float = Field(3e-4, gt=0.0, description="Adam step size")
-    n_steps: int = Field(150, ge=2, description="rollout length per env (150 = one 3 s episode)")
-    batch_size: int = Field(400, ge=2, description="minibatch size, samples")
-    n_epochs: int = Field(10, ge=1, description="passes over each rollout")
-    gamma: float = Field(0.98, gt=0.0, le=1.0, description="discount per 20 ms control step")
-    gae_lambda: float = Field(0.95, ge=0.0, le=1.0, description="GAE λ")
-    clip_range: float = Field(0.2, gt=0.0, description="PPO ratio clip")
-    ent_coef: float = Field(0.0, ge=0.0, description="entropy bonus weight")
-    vf_coef: float = Field(0.5, ge=0.0, description="value-loss weight")
-    max_grad_norm: float = Field(0.5, gt=0.0, description="gradient-norm clip")
-    net_arch: tuple[int, ...] = Field((64, 64), min_length=1, description="hidden sizes, pi and vf")
-    log_std_init: float = Field(-1.0, description="initial log σ of the Gaussian policy")
-    torch_threads: int = Field(1, ge=1, description="torch CPU threads while training")
-    eval_episodes: int = Field(16, ge=1, description="held-out episodes for the final eval")
-    eval_seed: int = Field(10_000, ge=0, description="training seed of the eval episodes")
-    smooth_rollouts: int = Field(5, ge=1, description="moving-average window of the curve")
-    near_final_frac: float = Field(
-        0.05, gt=0.0, lt=1.0, description="'reached final' = smoothed within this of the final"
-    )
 
 
 @dataclass(frozen=True)

@@ -37,17 +37,16 @@ Episode ``i`` of a run seeded ``s`` is :func:`episode_flight` ``(config, s, i)``
 
 from __future__ import annotations
 
-import math
 import time
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 import numpy.typing as npt
-from pydantic import BaseModel, ConfigDict, Field, model_validator
 from stable_baselines3.common.vec_env import VecEnv
 
 from impc.dynamics.vehicle import VehicleParams
+from impc.learn.config import PPOEnvConfig
 from impc.sim.config import FlightSpec, SimConfig
 from impc.sim.scenario import Scenario, WindSpec
 from impc.sim.simulator import Simulator
@@ -57,57 +56,6 @@ F64 = npt.NDArray[np.float64]
 F32 = npt.NDArray[np.float32]
 OBS_SIZE = 15
 ACT_SIZE = 4
-
-
-class PPOEnvConfig(BaseModel):
-    """What a training episode looks like and how it is observed, acted on and rewarded."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    episode_s: float = Field(3.0, gt=0.0, le=60.0, description="episode length, s")
-    max_initial_deg: float = Field(
-        20.0, ge=0.0, lt=60.0, description="initial roll/pitch/yaw uniform in ±this, degrees"
-    )
-    max_wind_m_s: float = Field(10.0, ge=0.0, description="wind speed uniform in [0, this], m/s")
-    wind_kinds: tuple[WindKind, ...] = Field(
-        (WindKind.NONE, WindKind.IMPULSE, WindKind.STEP),
-        min_length=1,
-        description="wind kinds drawn uniformly per episode",
-    )
-    wind_start_s: tuple[float, float] = Field(
-        (0.2, 2.0), description="gust onset uniform in [lo, hi], s"
-    )
-    impulse_duration_s: float = Field(0.1, gt=0.0, description="impulse gust length, s")
-    step_duration_s: float = Field(0.3, gt=0.0, description="step gust length, s (paper: 0.3)")
-    initial_position_m: tuple[float, float, float] = Field(
-        (0.0, 0.0, 10.0), description="start position in W, m"
-    )
-    thrust_frac: float = Field(
-        0.5, gt=0.0, le=1.0, description="a₀ = ±1 means T = m g (1 ± thrust_frac)"
-    )
-    torque_max_nm: tuple[float, float, float] = Field(
-        (1.0, 1.0, 0.3), description="a₁..₃ = ±1 means τ = ±this, N·m"
-    )
-    w_att: float = Field(16.0, ge=0.0, description="weight of each Euler error², 1/rad²")
-    w_rate: float = Field(0.05, ge=0.0, description="weight of ‖ω‖², s²/rad²")
-    w_vel: float = Field(0.05, ge=0.0, description="weight of ‖v‖², s²/m²")
-    w_act: float = Field(0.05, ge=0.0, description="weight of ‖a‖² (normalised action)")
-    lost_penalty: float = Field(10.0, ge=0.0, description="reward −this at loss of control")
-    pos_scale_m: float = Field(1.0, gt=0.0, description="observation scale s_r, m")
-    angle_scale_rad: float = Field(0.5, gt=0.0, description="observation scale s_Θ, rad")
-    vel_scale_m_s: float = Field(2.0, gt=0.0, description="observation scale s_v, m/s")
-    rate_scale_rad_s: float = Field(5.0, gt=0.0, description="observation scale s_ω, rad/s")
-    obs_clip: float = Field(10.0, gt=0.0, description="observations clipped to ±this")
-
-    @model_validator(mode="after")
-    def _consistent(self) -> PPOEnvConfig:
-        if not 0.0 <= self.wind_start_s[0] <= self.wind_start_s[1]:
-            raise ValueError(f"wind_start_s must be 0 <= lo <= hi, got {self.wind_start_s}")
-        if self.obs_clip <= math.pi / self.angle_scale_rad:
-            raise ValueError("obs_clip must exceed π / angle_scale_rad (absorbing observation)")
-        if min(self.torque_max_nm) <= 0.0:
-            raise ValueError(f"torque_max_nm must be positive, got {self.torque_max_nm}")
-        return self
 
 
 def absorbing_obs(config: PPOEnvConfig) -> F32:

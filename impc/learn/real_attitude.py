@@ -24,14 +24,14 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-from pydantic import BaseModel, ConfigDict, Field
 from torch import Tensor
 
 from impc.estimation.preintegration import rotation_error
 from impc.estimation.strapdown import integrate
 from impc.io.flight import FlightLog
-from impc.learn.denoiser import DenoiserConfig, ImuDenoiser
-from impc.learn.objectives import Robust, robust
+from impc.learn.config import RealAttitudeConfig
+from impc.learn.denoiser import ImuDenoiser
+from impc.learn.objectives import robust
 from impc.learn.real_steps import (
     ImuTrack,
     imu_track,
@@ -42,22 +42,6 @@ from impc.learn.real_steps import (
 )
 
 Progress = Callable[[int, int, dict[str, float]], None]
-
-
-class RealAttitudeConfig(BaseModel):
-    """Held-out attitude RMSE and the supervised denoiser on a log with ground truth."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    holdout_fraction: float = Field(0.2, gt=0, lt=1, description="last part held out (time)")
-    window_samples: int = Field(20, ge=1, description="IMU samples per supervised window")
-    seed: int = Field(0, description="seed of the network init")
-    iterations: int = Field(200, ge=1, description="Adam iterations (all windows)")
-    lr_network: float = Field(1e-3, gt=0, description="Adam step on the denoiser")
-    attitude_weight: float = Field(1.0e3, gt=0, description="1/scale of e_R, 1/rad")
-    robust: Robust = Field("squared", description="ρ of the supervision")
-    huber_delta: float = Field(2.0, gt=0, description="Huber/Cauchy scale δ on w‖e‖")
-    denoiser: DenoiserConfig = Field(default_factory=DenoiserConfig)
 
 
 @dataclass(frozen=True)

@@ -36,13 +36,13 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
-from pydantic import BaseModel, ConfigDict, Field
 from torch import Tensor, nn
 
 from impc.dynamics.rotation import so3_exp
 from impc.estimation.preintegration import preintegrate, rotation_error
 from impc.io.flight import FlightLog
-from impc.learn.denoiser import DenoiserConfig, ImuDenoiser
+from impc.learn.config import RealReplayConfig
+from impc.learn.denoiser import ImuDenoiser
 from impc.learn.effectiveness import (
     EffectivenessConfig,
     EffectivenessSteps,
@@ -64,28 +64,6 @@ from impc.learn.real_steps import (
 )
 
 Progress = Callable[[int, int, dict[str, float]], None]
-
-
-def _default_loss() -> LossConfig:
-    return LossConfig(attitude_weight=1.0e3, rate_weight=1.0e2, velocity_weight=1.0e2,
-                      robust="squared")  # fmt: skip
-
-
-class RealReplayConfig(BaseModel):
-    """How to train the denoiser with the gains on a real log (replay objective)."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    enabled: bool = Field(True, description="train the denoiser (False: gains only)")
-    seed: int = Field(0, description="seed of the network init")
-    iterations: int = Field(150, ge=1, description="Adam iterations")
-    pairs_per_batch: int = Field(
-        1024, ge=0, description="training pairs per iteration (seeded subset); 0: all"
-    )
-    lr_network: float = Field(1e-3, gt=0, description="Adam step on the denoiser")
-    lr_gains: float = Field(1e-2, gt=0, description="Adam step on the gains")
-    loss: LossConfig = Field(default_factory=_default_loss)
-    denoiser: DenoiserConfig = Field(default_factory=DenoiserConfig)
 
 
 @dataclass(frozen=True)

@@ -21,29 +21,17 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 import torch
-from pydantic import BaseModel, ConfigDict, Field
 
 from impc.control.closed_loop import MPCController
 from impc.control.mpc import MPCConfig
 from impc.dynamics.vehicle import VehicleParams
+from impc.learn.config import RoundsConfig
 from impc.learn.dataset import StepData, build_steps
 from impc.learn.trainer import TrainerConfig, TrainState, make_state, train
 from impc.sim.config import FlightSpec, SimConfig
 from impc.sim.recording import flight_log
 from impc.sim.scenario import Scenario
 from impc.sim.simulator import fly
-
-
-class RoundsConfig(BaseModel):
-    """How many rounds, what each flies, how long each trains."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    rounds: int = Field(ge=1, description="fly-then-train rounds")
-    iterations_per_round: int = Field(1, ge=1, description="optimiser steps per round")
-    scenarios: list[str] = Field(description="scenarios flown every round")
-    flights_per_scenario: int = Field(1, ge=1, description="flights per scenario and round")
-    seed: int = Field(0, description="seed of the rounds' flights (one stream per round)")
 
 
 def round_seeds(seed: int, round_index: int, n: int) -> list[int]:

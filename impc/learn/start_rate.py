@@ -16,47 +16,13 @@ The filter is rerun with the current inertia (detached) at every loss evaluation
 
 from __future__ import annotations
 
-import math
-from typing import Literal
-
 import torch
-from pydantic import BaseModel, ConfigDict, Field
 from torch import Tensor
 
 from impc.dynamics.state import OMEGA
-from impc.estimation.rate_filter import filtered_rates, steady_gain
+from impc.estimation.rate_filter import filtered_rates
+from impc.learn.config import StartRate, StartRateConfig
 from impc.learn.dataset import StepData
-from impc.sensors.imu import ImuNoiseParams
-from impc.sim.config import SimConfig
-
-StartRate = Literal["kalman", "sample"]
-
-_EPSON_ARW = ImuNoiseParams().gyro_white_rad_sqrt_s
-_SIM = SimConfig()  # σ of the angular-acceleration noise per physics step, as a density
-_SIM_PROCESS = _SIM.attitude_noise_std_rad_s2 * math.sqrt(_SIM.physics_dt_s)
-
-
-class StartRateConfig(BaseModel):
-    """Where the prediction's start rate comes from, and the noise the filter assumes."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    kind: StartRate = Field(
-        "kalman", description="kalman (steady-state Kalman rate) | sample (raw gyro at t_k)"
-    )
-    gyro_white_rad_sqrt_s: float = Field(
-        _EPSON_ARW, ge=0, description="gyro white-noise density (ARW), rad/√s (Epson M-G365)"
-    )
-    process_rad_s_sqrt_s: float = Field(
-        _SIM_PROCESS,
-        ge=0,
-        description="angular-acceleration noise density, rad/s/√s (the simulator's "
-        "8.73e-2 rad/s² per 1 kHz step)",
-    )
-
-    def gain(self, dt_imu_s: float) -> float:
-        """κ for samples ``dt_imu_s`` apart."""
-        return steady_gain(self.gyro_white_rad_sqrt_s, self.process_rad_s_sqrt_s, dt_imu_s)
 
 
 def start_states(

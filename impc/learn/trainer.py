@@ -32,10 +32,9 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import torch
-from pydantic import BaseModel, ConfigDict, Field
 from torch import Tensor
 
 from impc.control.mpc import MPC, MPCConfig
@@ -45,11 +44,10 @@ from impc.dynamics.state import EULER
 from impc.dynamics.vehicle import VehicleParams
 from impc.errors import ImpcError
 from impc.estimation.preintegration import rotation_error
+from impc.learn.config import Coupling, Objective, TrainerConfig, Variant
 from impc.learn.dataset import StepData
-from impc.learn.denoiser import DenoiserConfig, ImuDenoiser
+from impc.learn.denoiser import ImuDenoiser
 from impc.learn.objectives import (
-    BilevelGradient,
-    LossConfig,
     bilevel_prediction,
     imu_next,
     imu_states,
@@ -57,60 +55,7 @@ from impc.learn.objectives import (
     step_loss,
     supervised_loss,
 )
-from impc.learn.start_rate import StartRateConfig, start_states
-
-Variant = Literal["imu_plus", "mpc_plus", "impc"]
-Objective = Literal["replay", "bilevel"]
-Coupling = Literal["decoupled", "joint"]
-
-
-class TrainerConfig(BaseModel):
-    """How to train one variant."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    variant: Variant = Field("mpc_plus", description="imu_plus | mpc_plus | impc")
-    objective: Objective = Field("replay", description="replay (logged u) | bilevel (d-MPC)")
-    seed: int = Field(0, description="seed of the network init and of step subsampling")
-    iterations: int = Field(400, ge=1, description="optimiser iterations")
-    steps_per_batch: int = Field(0, ge=0, description="steps per iteration; 0: all steps")
-    lr_params: float = Field(0.05, gt=0, description="Adam step on log-mass / log-Cholesky")
-    lr_network: float = Field(3e-3, gt=0, description="Adam step on the denoiser")
-    supervised_weight: float = Field(1.0, ge=0, description="impc: weight of the supervision")
-    impc_coupling: Coupling = Field(
-        "decoupled",
-        description="impc: decoupled (θ on classic samples; network on supervision + "
-        "consistency with θ detached) | joint (one objective through the denoised samples)",
-    )
-    consistency_weight: float = Field(
-        0.0, ge=0, description="impc decoupled: weight of the dynamics-consistency residual"
-    )
-    consistency_start: float = Field(
-        0.5, ge=0, le=1, description="impc decoupled: fraction of iterations before it starts"
-    )
-    initial_mass_factor: float = Field(1.5, gt=0, description="initial mass = nominal × factor")
-    initial_inertia_factor: float = Field(1.5, gt=0, description="initial J = nominal × factor")
-    learn_off_diagonal: bool = Field(True, description="learn the inertia's products too")
-    checkpoint_every: int = Field(50, ge=1, description="iterations between checkpoints")
-    mpc_horizon: int = Field(20, ge=1, description="bilevel: MPC horizon N")
-    bilevel_gradient: BilevelGradient = Field(
-        "implicit",
-        description="bilevel: implicit (exact du*/dθ) | first_order (du*/dθ dropped, the "
-        "paper's one-step limit; needs on-policy logs, see docs/TRAINING.md)",
-    )
-    start_rate: StartRateConfig = Field(default_factory=StartRateConfig)
-    loss: LossConfig = Field(default_factory=LossConfig)
-    denoiser: DenoiserConfig = Field(default_factory=DenoiserConfig)
-
-    @property
-    def learns_params(self) -> bool:
-        """Whether mass and inertia are trained."""
-        return self.variant != "imu_plus"
-
-    @property
-    def uses_denoiser(self) -> bool:
-        """Whether the variant has a denoiser."""
-        return self.variant != "mpc_plus"
+from impc.learn.start_rate import start_states
 
 
 @dataclass

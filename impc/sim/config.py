@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from enum import StrEnum
 
-from impc.sensors.imu import ImuNoiseParams
+from impc.sensors.noise import ImuNoiseParams
 from impc.sim.scenario import Scenario
 from impc.sim.wind import AeroParams
 
@@ -85,4 +86,15 @@ class FlightSpec:
     seed: int
 
 
-__all__ = ["FlightSpec", "SimConfig"]
+class ImuSource(StrEnum):
+    """Which IMU model a RotorPy run samples its truth with."""
+
+    ROTORPY = "rotorpy"
+    EPSON = "epson"
+
+
+__all__ = [
+    "FlightSpec",
+    "ImuSource",
+    "SimConfig",
+]

@@ -20,25 +20,19 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from enum import StrEnum
 from typing import Protocol
 
 import numpy as np
 import numpy.typing as npt
 import torch
 
-from impc.sensors.imu import ImuModel, ImuNoiseParams
+from impc.sensors.imu import ImuModel
+from impc.sensors.noise import ImuNoiseParams
+from impc.sim.config import ImuSource
 from impc.sim.rotorpy_rng import LegacyStream, stream_seed
 from impc.sim.rotorpy_vehicle import ROTORPY_GRAVITY_M_S2
 
 F64 = npt.NDArray[np.float64]
-
-
-class ImuSource(StrEnum):
-    """Which IMU model a RotorPy run samples its truth with."""
-
-    ROTORPY = "rotorpy"
-    EPSON = "epson"
 
 
 class ImuBank(Protocol):

@@ -26,8 +26,8 @@ import torch
 
 from impc.dynamics.rotation import quat_to_matrix
 from impc.estimation.strapdown_fast import FastStrapdown
-from impc.sim.config import FlightSpec, SimConfig
-from impc.sim.rotorpy_imu import ImuSource, imu_bank
+from impc.sim.config import FlightSpec, ImuSource, SimConfig
+from impc.sim.rotorpy_imu import imu_bank
 from impc.sim.rotorpy_physics import RotorPyPhysics, hover_state
 from impc.sim.rotorpy_rng import LegacyStream, stream_seed
 from impc.sim.rotorpy_vehicle import ROTORPY_GRAVITY_M_S2, Airframe

@@ -15,15 +15,14 @@ from pathlib import Path
 from typing import Any
 
 import polars as pl
-from pydantic import BaseModel, ConfigDict, Field
 
-from impc.config import StrictConfig, load_section
+from impc.config import load_section
 from impc.control.mpc import MPCConfig
 from impc.dynamics.vehicle import VehicleParams
 from impc.errors import ConfigError, ImpcError
 from impc.evaluation.grid import Cell, fly_cells
 from impc.evaluation.sweep import breaking_speeds, sweep_cells
-from impc.evaluation.variants import Variant, load, model_dir
+from impc.evaluation.variants import load, model_dir
 from impc.io.atomic import atomic_dir
 from impc.report import paper
 from impc.report.eval_figures import write_figures
@@ -39,38 +38,7 @@ from impc.report.tables import (
 from impc.sim.config import SimConfig
 from impc.sim.scenario import Scenario, load_scenario
 from impc.sim.simulator import SimResult
-
-
-class SweepConfig(StrictConfig):
-    """The wind-speed sweep."""
-
-    impulse: str = Field("impulse_10", description="template scenario of the impulse sweep")
-    step: str = Field("step_10", description="template scenario of the step sweep")
-    speeds_m_s: list[float] = Field(description="wind speeds flown, m/s, increasing")
-
-
-class EvalConfig(StrictConfig):
-    """Section ``eval`` of ``params.yaml``."""
-
-    seed: int = Field(description="stage seed (flights are disjoint from generate's)")
-    seeds_per_cell: int = Field(10, ge=1, description="flights per table cell")
-    variants: list[Variant] = Field(description="variants to fly (missing models are errors)")
-    mass_factor: float = Field(1.5, gt=0, description="initial-guess mass = truth × factor")
-    inertia_factor: float = Field(1.5, gt=0, description="initial-guess inertia = truth × factor")
-    initial_cells: list[str] = Field(description="scenarios of Table 1 (initial attitude)")
-    impulse_cells: list[str] = Field(description="scenarios of Table 2, impulse gusts")
-    step_cells: list[str] = Field(description="scenarios of Table 2, step gusts")
-    sweep: SweepConfig
-
-
-class EvalPaths(BaseModel):
-    """The keys of section ``paths`` this stage uses."""
-
-    model_config = ConfigDict(extra="ignore")
-
-    scenarios_dir: Path
-    models_dir: Path
-    reports_dir: Path
+from impc.stages.sections import EvalConfig, EvalPaths
 
 
 def load_config(params: Path, overrides: list[str] | None = None) -> tuple[EvalConfig, EvalPaths]:

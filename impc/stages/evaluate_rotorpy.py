@@ -17,60 +17,24 @@ from pathlib import Path
 from typing import Any
 
 import polars as pl
-from pydantic import BaseModel, ConfigDict, Field
 
-from impc.config import StrictConfig, load_section
+from impc.config import load_section
 from impc.control.mpc import MPCConfig
 from impc.dynamics.vehicle import VehicleParams
 from impc.errors import ConfigError, ImpcError
 from impc.evaluation.grid import Cell
 from impc.evaluation.rotorpy_grid import DrydenSpec, fly_rotorpy_cells, on_airframe
-from impc.evaluation.variants import Variant, load, model_dir
+from impc.evaluation.variants import load, model_dir
 from impc.io.atomic import atomic_dir
 from impc.report.cross_tables import cross_metrics, cross_report, cross_tables
 from impc.report.tables import aggregate, write_table
 from impc.sim.config import SimConfig
-from impc.sim.rotorpy_imu import ImuSource
 from impc.sim.rotorpy_vehicle import AIRFRAMES, airframe
 from impc.sim.scenario import load_scenario
+from impc.stages.sections import EvalRotorPyConfig, RotorPyPaths
 
 RUNS_DIR = "runs"
 REPORT_DIR = "report"
-
-
-class DrydenConfig(StrictConfig):
-    """Dryden turbulence cells (RotorPy's ``DrydenGust``)."""
-
-    template: str = Field("hover", description="scenario the turbulence is added to")
-    sigmas: list[float] = Field(description="RotorPy DrydenGust sig_wind per cell (its units)")
-    altitude_m: float = Field(10.0, gt=0, description="operating altitude of the length scales, m")
-
-
-class EvalRotorPyConfig(StrictConfig):
-    """Section ``eval_rotorpy`` of ``params.yaml``."""
-
-    seed: int = Field(description="stage seed (same as eval.seed: the same flight seeds)")
-    seeds_per_cell: int = Field(10, ge=1, description="flights per table cell")
-    variants: list[Variant] = Field(description="variants to fly (missing models are errors)")
-    mass_factor: float = Field(1.5, gt=0, description="initial-guess mass = truth × factor")
-    inertia_factor: float = Field(1.5, gt=0, description="initial-guess inertia = truth × factor")
-    airframes: list[str] = Field(description="iris (ours, mapped) and/or hummingbird (RotorPy's)")
-    imu: ImuSource = Field(ImuSource.ROTORPY, description="rotorpy (its Imu, Epson grade) | epson")
-    initial_cells: list[str] = Field(description="scenarios of Table 1 (initial attitude)")
-    impulse_cells: list[str] = Field(description="impulse gusts (a RotorPy wind object)")
-    step_cells: list[str] = Field(description="step gusts (a RotorPy wind object)")
-    dryden: DrydenConfig
-
-
-class RotorPyPaths(BaseModel):
-    """The keys of section ``paths`` this stage uses."""
-
-    model_config = ConfigDict(extra="ignore")
-
-    scenarios_dir: Path
-    models_dir: Path
-    reports_dir: Path
-    rotorpy_dir: Path
 
 
 def load_config(

@@ -17,10 +17,9 @@ from typing import Any
 
 import numpy as np
 import polars as pl
-from pydantic import BaseModel, ConfigDict, Field, PositiveInt, model_validator
 
 import impc
-from impc.config import StrictConfig, load_section
+from impc.config import load_section
 from impc.control.closed_loop import MPCController
 from impc.control.mpc import MPCConfig
 from impc.dynamics.vehicle import VehicleParams
@@ -32,72 +31,14 @@ from impc.sim.config import FlightSpec, SimConfig
 from impc.sim.recording import flight_log
 from impc.sim.scenario import Scenario, load_scenarios
 from impc.sim.simulator import fly
+from impc.stages.sections import (
+    GenerateConfig,
+    GeneratePaths,
+    SplitConfig,
+)
 
 SPLITS = ("train", "test")
 INDEX_FILE = "flights.parquet"
-
-
-class SplitConfig(StrictConfig):
-    """Which scenarios a split flies, and how many flights of each."""
-
-    scenarios: list[str] = Field(description="scenario names (files in paths.scenarios_dir)")
-    flights_per_scenario: int = Field(ge=1, description="flights (seeds) per scenario")
-    flights_of: dict[str, PositiveInt] = Field(
-        default_factory=dict,
-        description="per-scenario flight counts that replace flights_per_scenario "
-        "(e.g. {hover: 48}: hover carries the least information on the inertia)",
-    )
-
-    @model_validator(mode="after")
-    def _known_scenarios(self) -> SplitConfig:
-        unknown = sorted(set(self.flights_of) - set(self.scenarios))
-        if unknown:
-            raise ValueError(f"flights_of names scenarios not in scenarios: {unknown}")
-        return self
-
-    def count(self, scenario: str) -> int:
-        """Flights of ``scenario``."""
-        return self.flights_of.get(scenario, self.flights_per_scenario)
-
-
-class ControllerConfig(StrictConfig):
-    """The data-collection controller: IMU+MPC with the initial-guess parameters."""
-
-    mass_factor: float = Field(1.5, gt=0, description="believed mass = true mass × factor")
-    inertia_factor: float = Field(1.5, gt=0, description="believed inertia = true × factor")
-    horizon: int = Field(20, ge=1, description="MPC horizon N")
-    dt_s: float = Field(0.02, gt=0, description="MPC step, s (the control period)")
-
-
-class NoiseConfig(StrictConfig):
-    """Simulator noise (paper §4.1); see docs/SIMULATOR.md."""
-
-    control_noise_std: float = Field(1e-4, ge=0, description="σ added to [T, τ] at 1 kHz")
-    attitude_noise_std_rad_s2: float = Field(
-        8.73e-2, ge=0, description="σ of the 1 kHz angular-acceleration noise, rad/s²"
-    )
-    imu_unit_seed: int = Field(0, description="seed of the IMU unit (fixed turn-on bias part)")
-    noise_free: bool = Field(False, description="switch every noise source off")
-
-
-class GenerateConfig(StrictConfig):
-    """Section ``generate`` of ``params.yaml``."""
-
-    seed: int = Field(description="stage seed; each flight's seed derives from it")
-    batch_size: int = Field(64, ge=1, description="flights simulated together")
-    controller: ControllerConfig = Field(default_factory=ControllerConfig)
-    noise: NoiseConfig = Field(default_factory=NoiseConfig)
-    train: SplitConfig
-    test: SplitConfig
-
-
-class GeneratePaths(BaseModel):
-    """The keys of section ``paths`` this stage uses."""
-
-    model_config = ConfigDict(extra="ignore")
-
-    scenarios_dir: Path
-    sim_dir: Path
 
 
 @dataclass(frozen=True)

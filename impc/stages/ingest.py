@@ -11,32 +11,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pydantic import BaseModel, ConfigDict, Field
-
-from impc.config import StrictConfig, load_section, read_yaml, validate
+from impc.config import load_section, read_yaml, validate
 from impc.errors import ConfigError
 from impc.ingest.convert import ingest_source
 from impc.ingest.sources import QualityConfig, Selection, SourceConfig, SourcesFile
 from impc.io.flight import FlightLog
 from impc.io.writer import write_flight
-
-
-class IngestConfig(StrictConfig):
-    """Section ``ingest`` of ``params.yaml``."""
-
-    only: list[str] = Field(
-        default_factory=list, description="names of the sources to ingest; empty: all"
-    )
-    quality: QualityConfig = Field(default_factory=QualityConfig)
-
-
-class IngestPaths(BaseModel):
-    """The keys of section ``paths`` this stage uses (paths relative to the repo root)."""
-
-    model_config = ConfigDict(extra="ignore")
-
-    sources_file: Path = Field(description="the list of real logs, e.g. pipeline/sources.yaml")
-    real_dir: Path = Field(description="output root of ingested flights, e.g. datasets/real")
+from impc.stages.sections import IngestConfig, IngestPaths
 
 
 def load_config(

@@ -23,10 +23,9 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from pydantic import BaseModel, ConfigDict, Field
 from safetensors.torch import save_file
 
-from impc.config import StrictConfig, load_section
+from impc.config import load_section
 from impc.io.atomic import atomic_dir
 from impc.learn.dataset import StepData, load_steps
 from impc.learn.trainer import (
@@ -41,24 +40,9 @@ from impc.learn.trainer import (
     train,
 )
 from impc.report.figures import curves
+from impc.stages.sections import TrainPaths, TrainStageConfig
 
 CURVES_FILE = "curves.csv"
-
-
-class TrainStageConfig(StrictConfig):
-    """Section ``train`` of ``params.yaml``: the trainer settings plus where the logs are."""
-
-    data_dir: Path | None = Field(None, description="flights folder (None: <sim_dir>/train)")
-    trainer: TrainerConfig = Field(default_factory=TrainerConfig)
-
-
-class TrainPaths(BaseModel):
-    """The keys of section ``paths`` this stage uses."""
-
-    model_config = ConfigDict(extra="ignore")
-
-    sim_dir: Path
-    models_dir: Path
 
 
 def load_config(

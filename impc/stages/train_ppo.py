@@ -8,18 +8,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from pydantic import BaseModel, ConfigDict
-
 from impc.config import load_section
 from impc.learn.ppo import PPOTrainConfig, PPOTrainResult, train_ppo
-
-
-class PPOPaths(BaseModel):
-    """The keys of section ``paths`` this stage uses."""
-
-    model_config = ConfigDict(extra="ignore")
-
-    models_dir: Path
+from impc.stages.sections import PPOPaths
 
 
 def load_config(

@@ -30,55 +30,25 @@ from pathlib import Path
 from typing import Any
 
 import torch
-from pydantic import BaseModel, ConfigDict, Field, model_validator
 from safetensors.torch import save_file
 
-from impc.config import StrictConfig, load_section
+from impc.config import load_section
 from impc.io.atomic import atomic_dir
 from impc.io.reader import read_flight
 from impc.io.schema import TOPIC_CONTROL, TOPIC_IMU
 from impc.learn.denoiser import ImuDenoiser
-from impc.learn.effectiveness import EffectivenessConfig, fit_report
+from impc.learn.effectiveness import fit_report
 from impc.learn.real_attitude import (
-    RealAttitudeConfig,
     attitude_report,
     train_supervised,
     truth_track,
 )
-from impc.learn.real_replay import RealReplayConfig, replay_data, replay_report, train_replay
+from impc.learn.real_replay import replay_data, replay_report, train_replay
+from impc.stages.sections import TrainRealConfig, TrainRealPaths
 
 OUT_NAME = "effectiveness"
 Tick = Callable[[int, int, dict[str, float]], None]
 TaskFactory = Callable[[str, int], Tick]
-
-
-class TrainRealConfig(StrictConfig):
-    """Section ``train_real`` of ``params.yaml``."""
-
-    sources: list[str] = Field(description="ingested sources (folders of paths.real_dir)")
-    attitude_sources: list[str] = Field(
-        default_factory=list,
-        description="sources with /ground_truth: supervised denoiser, attitude RMSE "
-        "(each must also be in sources)",
-    )
-    effectiveness: EffectivenessConfig = Field(default_factory=EffectivenessConfig)
-    replay: RealReplayConfig = Field(default_factory=RealReplayConfig)
-    attitude: RealAttitudeConfig = Field(default_factory=RealAttitudeConfig)
-
-    @model_validator(mode="after")
-    def _attitude_in_sources(self) -> TrainRealConfig:
-        if extra := [s for s in self.attitude_sources if s not in self.sources]:
-            raise ValueError(f"attitude_sources {extra} are not in sources")
-        return self
-
-
-class TrainRealPaths(BaseModel):
-    """The keys of section ``paths`` this stage uses."""
-
-    model_config = ConfigDict(extra="ignore")
-
-    real_dir: Path
-    models_dir: Path
 
 
 def load_config(

@@ -19,11 +19,10 @@ from pathlib import Path
 from pydantic import BaseModel, ConfigDict, Field
 from safetensors.torch import save_file
 
-from impc.config import StrictConfig, load_section
+from impc.config import load_section
 from impc.dynamics.vehicle import VehicleParams
 from impc.io.atomic import atomic_dir
 from impc.learn.rounds import (
-    RoundsConfig,
     believed_vehicle,
     fly_steps,
     round_flights,
@@ -31,7 +30,6 @@ from impc.learn.rounds import (
     train_rounds,
 )
 from impc.learn.trainer import (
-    TrainerConfig,
     TrainState,
     load_checkpoint,
     make_state,
@@ -39,24 +37,8 @@ from impc.learn.trainer import (
 )
 from impc.sim.config import SimConfig
 from impc.sim.scenario import load_scenarios
-from impc.stages.generate import NoiseConfig
+from impc.stages.sections import NoiseConfig, RoundsPaths, TrainRoundsConfig
 from impc.stages.train import summary, tensors, write_curves
-
-
-class TrainRoundsConfig(StrictConfig):
-    """Section ``train_rounds`` of ``params.yaml``."""
-
-    rounds: RoundsConfig
-    trainer: TrainerConfig = Field(default_factory=TrainerConfig)
-
-
-class RoundsPaths(BaseModel):
-    """The keys of section ``paths`` this stage uses."""
-
-    model_config = ConfigDict(extra="ignore")
-
-    scenarios_dir: Path
-    models_dir: Path
 
 
 def load_config(
