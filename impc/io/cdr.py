@@ -2,9 +2,11 @@
 
 Every message type of the schema (:class:`~impc.io.schema.MsgKind`) is, in ROS 2 CDR
 (little-endian XCDR1, the ``00 01 00 00`` encapsulation header), a ``std_msgs/Header``
-(``int32 sec``, ``uint32 nanosec``, ``string frame_id``), for ``nav_msgs/Odometry`` a second
-string (``child_frame_id``), then a run of float64 values aligned to 8 bytes (counted from
-the end of the encapsulation header). Once the string lengths are known the layout is fixed,
+(``int32 sec``, ``uint32 nanosec``, ``string frame_id``), for ``nav_msgs/Odometry`` and
+``geometry_msgs/TransformStamped`` a second string (``child_frame_id``), then a run of
+float64 values aligned to 8 bytes (counted from the end of the encapsulation header). A
+``tf2_msgs/TFMessage`` of one transform is that ``TransformStamped`` after a ``uint32``
+sequence length (1). Once the string lengths are known the layout is fixed,
 so a batch of messages is one numpy structured array: encoding fills the fields and takes
 ``tobytes()``, decoding is ``np.frombuffer``. Messages whose strings differ in length have
 different offsets; :func:`decode` groups them by string lengths.
@@ -29,6 +31,12 @@ CDR_LE_HEADER = b"\x00\x01\x00\x00"
 """Encapsulation header of little-endian plain CDR (what ROS 2 writes)."""
 _NS_PER_S = 1_000_000_000
 _ENCAP = 4  # bytes of encapsulation header before the aligned body
+_WITH_CHILD = (MsgKind.ODOMETRY, MsgKind.TF)  # layouts with a child_frame_id string
+
+
+def _prefix(kind: MsgKind) -> int:
+    """Body bytes before the header: TFMessage's ``uint32`` sequence length."""
+    return 4 if kind is MsgKind.TF else 0
 
 
 class CdrLayoutError(ValueError):
@@ -46,18 +54,23 @@ def message_dtype(kind: MsgKind, frame_len: int, child_len: int = 0) -> np.dtype
     Args:
         kind: Message layout.
         frame_len: Bytes of ``header.frame_id`` on the wire, terminating NUL included.
-        child_len: Bytes of ``child_frame_id`` with its NUL (``ODOMETRY`` only, else 0).
+        child_len: Bytes of ``child_frame_id`` with its NUL (``ODOMETRY`` and ``TF``, else 0).
 
     Returns:
-        A dtype with fields ``encap`` (4 u1), ``sec``, ``nanosec``, ``frame_len``, ``frame``,
-        (``child_len``, ``child`` for Odometry) and ``floats`` (k float64); its itemsize is
-        the message length in bytes.
+        A dtype with fields ``encap`` (4 u1), (``count`` for TF), ``sec``, ``nanosec``,
+        ``frame_len``, ``frame``, (``child_len``, ``child`` for Odometry and TF) and
+        ``floats`` (k float64); its itemsize is the message length in bytes.
     """
+    p = _prefix(kind)
     names = ["encap", "sec", "nanosec", "frame_len", "frame"]
     formats: list[object] = [("u1", (4,)), "<i4", "<u4", "<u4", ("u1", (frame_len,))]
-    offsets = [0, _ENCAP + 0, _ENCAP + 4, _ENCAP + 8, _ENCAP + 12]
-    end = 12 + frame_len  # body offset after the frame_id string
-    if kind is MsgKind.ODOMETRY:
+    offsets = [0, _ENCAP + p, _ENCAP + p + 4, _ENCAP + p + 8, _ENCAP + p + 12]
+    if p:
+        names.append("count")
+        formats.append("<u4")
+        offsets.append(_ENCAP)
+    end = p + 12 + frame_len  # body offset after the frame_id string
+    if kind in _WITH_CHILD:
         at = _align(end, 4)
         names += ["child_len", "child"]
         formats += ["<u4", ("u1", (child_len,))]
@@ -88,7 +101,7 @@ def encode(
         t_ns: (n,) header stamps, integer ns, 0 <= t < 2**31 s.
         floats: (n, k) the message's float64 block (k = ``FLOAT_COUNT[kind]``).
         frame_id: ``header.frame_id`` of every message.
-        child_frame_id: ``child_frame_id`` (Odometry only).
+        child_frame_id: ``child_frame_id`` (Odometry and TF only).
 
     Returns:
         (n,) structured array; ``out.tobytes()`` is the n messages back to back, each
@@ -97,14 +110,17 @@ def encode(
     # t_ns: (n,)  floats: (n, k)
     frame = frame_id.encode() + b"\x00"
     child = child_frame_id.encode() + b"\x00"
-    dtype = message_dtype(kind, len(frame), len(child) if kind is MsgKind.ODOMETRY else 0)
+    has_child = kind in _WITH_CHILD
+    dtype = message_dtype(kind, len(frame), len(child) if has_child else 0)
     out = np.zeros(t_ns.shape[0], dtype=dtype)
     out["encap"] = np.frombuffer(CDR_LE_HEADER, np.uint8)
+    if _prefix(kind):
+        out["count"] = 1
     out["sec"] = t_ns // _NS_PER_S
     out["nanosec"] = t_ns % _NS_PER_S
     out["frame_len"] = len(frame)
     out["frame"] = np.frombuffer(frame, np.uint8)
-    if kind is MsgKind.ODOMETRY:
+    if has_child:
         out["child_len"] = len(child)
         out["child"] = np.frombuffer(child, np.uint8)
     out["floats"] = floats
@@ -123,8 +139,10 @@ def _check_group(arr: npt.NDArray[np.void], kind: MsgKind) -> None:
         raise CdrLayoutError("message is not little-endian CDR")
     if not (arr["frame"][:, -1] == 0).all():
         raise CdrLayoutError("header.frame_id is not NUL-terminated")
-    if kind is MsgKind.ODOMETRY and not (arr["child"][:, -1] == 0).all():
+    if kind in _WITH_CHILD and not (arr["child"][:, -1] == 0).all():
         raise CdrLayoutError("child_frame_id is not NUL-terminated")
+    if _prefix(kind) and not (arr["count"] == 1).all():
+        raise CdrLayoutError("TFMessage does not hold exactly one transform")
 
 
 def decode(kind: MsgKind, data: bytes, lengths: I64) -> tuple[I64, F64]:
@@ -154,10 +172,11 @@ def decode(kind: MsgKind, data: bytes, lengths: I64) -> tuple[I64, F64]:
     if int(lengths.min()) < minimum:
         raise CdrLayoutError(f"message of {int(lengths.min())} bytes, shorter than {minimum}")
     buf = np.frombuffer(data, np.uint8)
-    frame_len = _u32_at(buf, starts + _ENCAP + 8)
+    p = _prefix(kind)
+    frame_len = _u32_at(buf, starts + _ENCAP + p + 8)
     child_len = np.zeros(m, np.int64)
-    if kind is MsgKind.ODOMETRY:
-        at = _ENCAP + (12 + frame_len + 3) // 4 * 4
+    if kind in _WITH_CHILD:
+        at = _ENCAP + (p + 12 + frame_len + 3) // 4 * 4
         if (at + 4 > lengths).any():
             raise CdrLayoutError("header.frame_id runs past the end of the message")
         child_len = _u32_at(buf, starts + at)

@@ -23,6 +23,11 @@ Message contents (frames per DESIGN §2: world W is ENU, body B is FLU):
   wrench actually applied, force (N) and torque about the centre of mass (N·m), both in B.
 * ``/reference`` (``geometry_msgs/msg/PoseStamped``, frame ``world``): desired position r_W
   (m) and attitude (quaternion, B→W).
+* ``/tf`` (``tf2_msgs/msg/TFMessage``, one transform per message; schema version 2): the
+  pose of ``/estimate`` as ``world → base_link`` at the estimate's rate and, where a flight
+  has ground truth, its pose as ``world → base_link_ground_truth`` at the truth's rate, so
+  that Foxglove's 3D panel and RViz show the vehicle without configuration. It is derived
+  from those topics by the writer (never a separate series) and the reader skips it.
 
 Times: ``header.stamp`` and the MCAP log and publish times all equal ``t_ns`` (integer ns).
 Quaternions are scalar-first ``(qw, qx, qy, qz)`` in columns and :class:`~impc.io.flight.
@@ -36,12 +41,18 @@ from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Literal
 
-SCHEMA_VERSION = 1
-"""Version of this schema; readers reject logs from a newer one."""
+SCHEMA_VERSION = 2
+"""Version of this schema; readers reject logs from a newer one and read every older one.
+
+1: the six topics below. 2: adds ``/tf`` (derived, see above); nothing else changed, so a
+version-1 log reads exactly as before.
+"""
 
 # --- frames -------------------------------------------------------------------------------
 FRAME_WORLD = "world"
 FRAME_BODY = "base_link"
+FRAME_BODY_GROUND_TRUTH = "base_link_ground_truth"
+"""Child frame of the ground-truth pose on ``/tf`` (the estimate's is :data:`FRAME_BODY`)."""
 
 # --- topics -------------------------------------------------------------------------------
 TOPIC_IMU = "/imu"
@@ -50,12 +61,14 @@ TOPIC_ESTIMATE = "/estimate"
 TOPIC_GROUND_TRUTH = "/ground_truth"
 TOPIC_REFERENCE = "/reference"
 TOPIC_DISTURBANCE = "/disturbance"
+TOPIC_TF = "/tf"
 
 # --- ROS 2 message types ------------------------------------------------------------------
 MSG_IMU = "sensor_msgs/msg/Imu"
 MSG_ODOMETRY = "nav_msgs/msg/Odometry"
 MSG_WRENCH_STAMPED = "geometry_msgs/msg/WrenchStamped"
 MSG_POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
+MSG_TF = "tf2_msgs/msg/TFMessage"
 
 # --- storage ------------------------------------------------------------------------------
 MCAP_FILE_NAME = "flight.mcap"
@@ -82,10 +95,12 @@ class MsgKind(enum.Enum):
     ODOMETRY = MSG_ODOMETRY
     WRENCH = MSG_WRENCH_STAMPED
     POSE = MSG_POSE_STAMPED
+    TF = MSG_TF
+    """A ``TFMessage`` holding exactly one ``TransformStamped``."""
 
 
 FLOAT_COUNT: MappingProxyType[MsgKind, int] = MappingProxyType(
-    {MsgKind.IMU: 37, MsgKind.ODOMETRY: 85, MsgKind.WRENCH: 6, MsgKind.POSE: 7}
+    {MsgKind.IMU: 37, MsgKind.ODOMETRY: 85, MsgKind.WRENCH: 6, MsgKind.POSE: 7, MsgKind.TF: 7}
 )
 """Number of float64 values after the header strings of each message type."""
 
@@ -108,6 +123,7 @@ def _cols(*pairs: tuple[str, int]) -> tuple[Column, ...]:
 # Odometry: position 0-2, orientation xyzw 3-6, pose cov 7-42, twist linear 43-45,
 #      twist angular 46-48, twist cov 49-84.
 # WrenchStamped: force 0-2, torque 3-5.  PoseStamped: position 0-2, orientation xyzw 3-6.
+# TFMessage (one transform): translation 0-2, rotation xyzw 3-6 (= Odometry's pose 0-6).
 IMU_COLUMNS = _cols(
     ("gyro_x_rad_s", 13),
     ("gyro_y_rad_s", 14),
@@ -230,11 +246,19 @@ TOPICS: tuple[TopicSpec, ...] = (
 TOPIC_SPECS: MappingProxyType[str, TopicSpec] = MappingProxyType({s.topic: s for s in TOPICS})
 REQUIRED_TOPICS: tuple[str, ...] = (TOPIC_IMU,)
 """Topics every flight has; the reader's default ``require``."""
+TF_SOURCES: tuple[tuple[str, str], ...] = (
+    (TOPIC_ESTIMATE, FRAME_BODY),
+    (TOPIC_GROUND_TRUTH, FRAME_BODY_GROUND_TRUTH),
+)
+"""The odometry topics ``/tf`` is derived from, each with the child frame it gets there."""
+TF_POSE = slice(0, 7)
+"""Odometry float-block indices of the pose (translation, rotation xyzw) that ``/tf`` carries."""
 
 __all__ = [
     "CUSTOM_DATA_KEY",
     "FLOAT_COUNT",
     "FRAME_BODY",
+    "FRAME_BODY_GROUND_TRUTH",
     "FRAME_WORLD",
     "IMU_ACCEL_COV",
     "IMU_COLUMNS",
@@ -249,6 +273,7 @@ __all__ = [
     "MSG_IMU",
     "MSG_ODOMETRY",
     "MSG_POSE_STAMPED",
+    "MSG_TF",
     "MSG_WRENCH_STAMPED",
     "POSE_COLUMNS",
     "REQUIRED_TOPICS",
@@ -257,6 +282,8 @@ __all__ = [
     "SCHEMA_VERSION",
     "SERIES_FIELDS",
     "STATE_COLUMNS",
+    "TF_POSE",
+    "TF_SOURCES",
     "TIME_COLUMN",
     "TOPICS",
     "TOPIC_CONTROL",
@@ -266,6 +293,7 @@ __all__ = [
     "TOPIC_IMU",
     "TOPIC_REFERENCE",
     "TOPIC_SPECS",
+    "TOPIC_TF",
     "WRENCH_COLUMNS",
     "Column",
     "MsgKind",

@@ -2,7 +2,8 @@
 
 Layout: ``<out_dir>/metadata.yaml`` + ``<out_dir>/flight.mcap``; ROS 2 profile, CDR
 messages of standard types, zstd-compressed MCAP chunks, every topic of
-:mod:`impc.io.schema` the flight has, messages in time order.
+:mod:`impc.io.schema` the flight has, messages in time order, plus ``/tf`` derived from the
+estimate and the ground truth (schema version 2).
 
 Decisions (evidence from the installed sources of rosbags 0.11.9 and mcap 1.6.0):
 
@@ -75,11 +76,16 @@ from impc.io.schema import (
     MCAP_PROFILE,
     MESSAGE_ENCODING,
     META_SCHEMA_VERSION,
+    MSG_TF,
     ROSBAG2_METADATA_VERSION,
     SCHEMA_VERSION,
+    TF_POSE,
+    TF_SOURCES,
     TOPIC_IMU,
+    TOPIC_SPECS,
+    TOPIC_TF,
     TOPICS,
-    TopicSpec,
+    MsgKind,
 )
 
 LIBRARY = f"impc-pipeline (schema {SCHEMA_VERSION})"
@@ -179,11 +185,20 @@ def metadata_yaml(metadata: dict[str, Any]) -> str:
         raise TypeError(" ".join(str(err).split())) from None
 
 
-def _encoded(out_dir: Path, flight: FlightLog) -> list[tuple[TopicSpec, npt.NDArray[np.void]]]:
-    """Validate every present topic and serialise it. Raises LogError naming the topic."""
+Encoded = list[tuple[str, str, npt.NDArray[np.void]]]
+"""(topic, message type, serialised messages) per message series, in registration order."""
+
+
+def _encoded(out_dir: Path, flight: FlightLog) -> Encoded:
+    """Validate every present topic and serialise it, then ``/tf`` from the odometry topics.
+
+    Raises:
+        LogError: Naming the topic.
+    """
     if flight.imu is None:
         raise LogError(f"topic {TOPIC_IMU} is missing", out_dir)
-    encoded = []
+    encoded: Encoded = []
+    poses: dict[str, tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]] = {}
     for spec in TOPICS:
         series = getattr(flight, spec.field)
         if series is None:
@@ -194,9 +209,15 @@ def _encoded(out_dir: Path, flight: FlightLog) -> list[tuple[TopicSpec, npt.NDAr
             raise LogError(f"topic {spec.topic}: {err}", out_dir) from None
         if spec.topic == TOPIC_IMU and t_ns.size == 0:
             raise LogError(f"topic {spec.topic} has no messages", out_dir)
-        encoded.append(
-            (spec, cdr.encode(spec.kind, t_ns, block, spec.frame_id, spec.child_frame_id))
-        )
+        arr = cdr.encode(spec.kind, t_ns, block, spec.frame_id, spec.child_frame_id)
+        encoded.append((spec.topic, spec.msgtype, arr))
+        poses[spec.topic] = (t_ns, block)
+    for source, child in TF_SOURCES:
+        if source in poses:
+            t_ns, block = poses[source]
+            frame = TOPIC_SPECS[source].frame_id
+            tf = cdr.encode(MsgKind.TF, t_ns, block[:, TF_POSE], frame, child)
+            encoded.append((TOPIC_TF, MSG_TF, tf))
     return encoded
 
 
@@ -222,11 +243,11 @@ def write_flight(out_dir: Path, flight: FlightLog) -> None:
 
     # Interleave all topics by time (ties by schema order) into one message sequence.
     # t_all, topic_all: (N,) over every message; blobs[i] is message i's bytes.
-    times = [np.asarray(a["sec"], np.int64) * 1_000_000_000 + a["nanosec"] for _, a in encoded]
+    times = [np.asarray(a["sec"], np.int64) * 1_000_000_000 + a["nanosec"] for *_, a in encoded]
     t_all = np.concatenate(times)
     topic_all = np.concatenate([np.full(len(t), i) for i, t in enumerate(times)])
     blobs: list[bytes] = []
-    for _, arr in encoded:
+    for *_, arr in encoded:
         raw, size = arr.tobytes(), arr.dtype.itemsize
         blobs.extend(raw[j : j + size] for j in range(0, len(raw), size))
     order = np.lexsort((topic_all, t_all)).tolist()
@@ -241,16 +262,17 @@ def write_flight(out_dir: Path, flight: FlightLog) -> None:
             storage = bag.storage
             assert isinstance(storage, _McapStorage)
             storage.flight_yaml = meta_text
-            conns = [
-                bag.add_connection(
-                    spec.topic,
-                    spec.msgtype,
-                    typestore=typestore(),
-                    serialization_format=MESSAGE_ENCODING,
-                    offered_qos_profiles=[DEFAULT_QOS],
-                )
-                for spec, _ in encoded
-            ]
+            by_topic = {}  # one connection per topic; /tf has two series
+            for topic, msgtype, _ in encoded:
+                if topic not in by_topic:
+                    by_topic[topic] = bag.add_connection(
+                        topic,
+                        msgtype,
+                        typestore=typestore(),
+                        serialization_format=MESSAGE_ENCODING,
+                        offered_qos_profiles=[DEFAULT_QOS],
+                    )
+            conns = [by_topic[topic] for topic, *_ in encoded]
             write = bag.write
             for i in order:
                 write(conns[topic_list[i]], t_list[i], blobs[i])

@@ -57,6 +57,12 @@ def _msg(kind: MsgKind, t_ns: int, f: np.ndarray, frame: str, child: str) -> Any
         return T[kind.value](
             header=header, wrench=T["geometry_msgs/msg/Wrench"](force=vec(0), torque=vec(3))
         )
+    if kind is MsgKind.TF:
+        transform = T["geometry_msgs/msg/Transform"](translation=vec(0), rotation=quat(3))
+        stamped = T["geometry_msgs/msg/TransformStamped"](
+            header=header, child_frame_id=child, transform=transform
+        )
+        return T[kind.value](transforms=[stamped])
     return T[kind.value](header=header, pose=pose(0))
 
 
@@ -79,6 +85,9 @@ def _flatten(kind: MsgKind, msg: Any) -> np.ndarray:
                  v(t.twist.angular), t.covariance]  # fmt: skip
     elif kind is MsgKind.WRENCH:
         parts = [v(msg.wrench.force), v(msg.wrench.torque)]
+    elif kind is MsgKind.TF:
+        tr = msg.transforms[0].transform
+        parts = [v(tr.translation), q(tr.rotation)]
     else:
         parts = [v(msg.pose.position), q(msg.pose.orientation)]
     return np.concatenate([np.asarray(x, float) for x in parts])
@@ -91,7 +100,7 @@ def test_encode_equals_typestore_serialize(kind: MsgKind, frame: str, child: str
     n = 5
     t_ns = np.array([0, 1, 999_999_999, 1_000_000_000, 1_700_000_000_123_456_789], np.int64)
     floats = rng.normal(size=(n, FLOAT_COUNT[kind]))
-    child = child if kind is MsgKind.ODOMETRY else ""
+    child = child if kind in (MsgKind.ODOMETRY, MsgKind.TF) else ""
     ours = cdr.encode(kind, t_ns, floats, frame, child)
     size = ours.dtype.itemsize
     raw = ours.tobytes()
@@ -117,7 +126,8 @@ def test_decode_equals_typestore_deserialize_mixed_frame_lengths(kind: MsgKind) 
     for i, blob in enumerate(blobs):
         ref: Any = typestore().deserialize_cdr(blob, kind.value)
         assert np.array_equal(floats[i], _flatten(kind, ref))
-        assert ref.header.stamp.sec * 1_000_000_000 + ref.header.stamp.nanosec == t_ns[i]
+        header = ref.transforms[0].header if kind is MsgKind.TF else ref.header
+        assert header.stamp.sec * 1_000_000_000 + header.stamp.nanosec == t_ns[i]
 
 
 def test_decode_rejects_bad_layouts() -> None:

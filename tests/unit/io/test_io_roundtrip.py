@@ -29,11 +29,13 @@ from impc.io.schema import (
     FRAME_WORLD,
     MCAP_FILE_NAME,
     MCAP_METADATA_NAME,
+    MSG_TF,
     ROSBAG2_METADATA_FILE,
     ROSBAG2_METADATA_VERSION,
     SCHEMA_VERSION,
     TOPIC_IMU,
     TOPIC_SPECS,
+    TOPIC_TF,
     TOPICS,
 )
 from impc.io.writer import typestore
@@ -151,10 +153,12 @@ def test_rosbags_anyreader_reads_every_message_exactly(written: tuple[Path, Flig
     seen: dict[str, int] = {}
     with AnyReader([out], default_typestore=typestore()) as reader:
         assert {c.topic: c.msgtype for c in reader.connections} == {
-            s.topic: s.msgtype for s in TOPICS
+            **{s.topic: s.msgtype for s in TOPICS}, TOPIC_TF: MSG_TF
         }
         last = -1
         for conn, t_log, raw in reader.messages():
+            if conn.topic == TOPIC_TF:
+                continue  # derived from /estimate and /ground_truth: test_io_tf.py
             msg = reader.deserialize(raw, conn.msgtype)
             i = seen.get(conn.topic, 0)
             _check_ros_message(flight, conn.topic, i, msg)
@@ -171,6 +175,8 @@ def test_mcap_ros2_decoder_reads_every_message_exactly(written: tuple[Path, Flig
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
         assert reader.get_header().profile == "ros2"
         for _, channel, message, msg in reader.iter_decoded_messages(log_time_order=False):
+            if channel.topic == TOPIC_TF:
+                continue
             i = seen.get(channel.topic, 0)
             _check_ros_message(flight, channel.topic, i, msg)
             assert message.log_time == message.publish_time
