@@ -1,0 +1,56 @@
+"""The README's main command on a bare clone: no ``shared/`` beside it, nothing installed anew.
+
+``git clone`` of the committed tree into a temporary folder that holds nothing else, the
+smoke params copied over ``pipeline/params.yaml`` (as the README says), then ``dvc repro``:
+every stage runs (ingest reads the sample logs tracked in ``datasets/samples/``), the report
+is written, and a second ``dvc repro`` runs no stage. It checks what is committed (HEAD), so
+commit before running it locally.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+pytestmark = pytest.mark.slow
+
+
+def _run(cmd: list[str], cwd: Path, timeout_s: float = 1800) -> str:
+    env = {**os.environ, "DVC_NO_ANALYTICS": "1", "PYTHONPATH": str(cwd), "MPLBACKEND": "Agg"}
+    res = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True,
+                         timeout=timeout_s)  # fmt: skip
+    assert res.returncode == 0, f"{' '.join(cmd)}:\n{res.stdout[-3000:]}\n{res.stderr[-3000:]}"
+    return res.stdout + res.stderr
+
+
+@pytest.fixture(scope="module")
+def clone(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    if shutil.which("git") is None or not (ROOT / ".git").exists():
+        pytest.fail("the bare-clone check needs git and a git checkout of the project")
+    home = tmp_path_factory.mktemp("user")
+    repo = home / "impc-pipeline"
+    _run(["git", "clone", "--quiet", "--no-hardlinks", str(ROOT), str(repo)], home)
+    assert sorted(p.name for p in home.iterdir()) == ["impc-pipeline"]  # no shared/ beside it
+    shutil.copy(repo / "pipeline" / "params-smoke.yaml", repo / "pipeline" / "params.yaml")
+    return repo
+
+
+def test_readme_main_command_runs_on_a_bare_clone(clone: Path) -> None:
+    out = _run(["dvc", "repro"], clone)
+    for stage in ("generate", "ingest", "train@impc", "train_real", "train_ppo", "eval",
+                  "eval_rotorpy", "report_rotorpy"):  # fmt: skip
+        assert f"Running stage '{stage}'" in out, stage
+    report = clone / "datasets" / "reports" / "report.md"
+    assert report.is_file()
+    assert "Table 1" in report.read_text(encoding="utf-8")
+    for source in ("px4_real_flight_stabilized", "px4_sitl_mission_groundtruth",
+                   "px4_handheld_tilt", "ros1_husky_imu"):  # fmt: skip
+        assert (clone / "datasets" / "real" / source / "flight.mcap").is_file(), source
+    again = _run(["dvc", "repro"], clone)
+    assert "Running stage" not in again
+    assert "didn't change, skipping" in again
