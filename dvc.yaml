@@ -15,6 +15,7 @@ stages:
       - impc/io
       - impc/metrics
       - impc/stages/generate.py
+      - impc/stages/sections.py
       - impc/config.py
     params:
       - pipeline/params.yaml:
@@ -32,6 +33,7 @@ stages:
       - impc/ingest
       - impc/io
       - impc/stages/ingest.py
+      - impc/stages/sections.py
       - impc/config.py
     params:
       - pipeline/params.yaml:
@@ -54,6 +56,7 @@ stages:
         - impc/io
         - impc/report
         - impc/stages/train.py
+        - impc/stages/sections.py
         - impc/config.py
       params:
         - pipeline/params.yaml:
@@ -75,6 +78,7 @@ stages:
       - impc/control
       - impc/report
       - impc/stages/train_rounds.py
+      - impc/stages/sections.py
       - impc/stages/train.py
       - impc/stages/generate.py
       - impc/config.py
@@ -97,10 +101,13 @@ stages:
       - impc/learn/real_attitude.py
       - impc/learn/denoiser.py
       - impc/learn/objectives.py
+      - impc/learn/config.py
       - impc/estimation
       - impc/dynamics
       - impc/io
       - impc/stages/train_real.py
+      - impc/stages/sections.py
+      - impc/config.py
     params:
       - pipeline/params.yaml:
           - train_real
@@ -114,11 +121,14 @@ stages:
     deps:
       - impc/learn/ppo.py
       - impc/learn/ppo_env.py
+      - impc/learn/config.py
       - impc/sim
       - impc/dynamics
       - impc/sensors
       - impc/estimation
       - impc/stages/train_ppo.py
+      - impc/stages/sections.py
+      - impc/config.py
     params:
       - pipeline/params.yaml:
           - ppo
@@ -141,6 +151,8 @@ stages:
       - impc/learn
       - impc/metrics
       - impc/stages/evaluate.py
+      - impc/stages/sections.py
+      - impc/config.py
     params:
       - pipeline/params.yaml:
           - eval
@@ -169,6 +181,8 @@ stages:
       - impc/report/tables.py
       - impc/io/atomic.py
       - impc/stages/evaluate_rotorpy.py
+      - impc/stages/sections.py
+      - impc/config.py
     params:
       - pipeline/params.yaml:
           - eval_rotorpy
@@ -185,6 +199,8 @@ stages:
       - ${paths.rotorpy_dir}/runs/flights.csv
       - impc/report
       - impc/stages/evaluate_rotorpy.py
+      - impc/stages/sections.py
+      - impc/config.py
     params:
       - pipeline/params.yaml:
           - paths.reports_dir
