@@ -36,31 +36,67 @@ def _fig2a(kept: Kept, out: Path) -> list[tuple[str, str]]:
     return []
 
 
-def _fig3(kept: Kept, out: Path) -> list[tuple[str, str]]:
+FIG3_SPEEDS_M_S = (10.0, 15.0, 20.0, 35.0, 45.0)
+LOSS_TILT_DEG = 60.0
+
+
+def _fig3_flights(kept: Kept, kind: str) -> list[tuple[str, float, SimResult]]:
+    """(variant, speed, result) of the first seed of every Fig. 3 speed flown, by speed."""
     shown = [v for v in ("impc", "ppo") if v in kept] or list(kept)[:1]
-    if not shown:
-        return []
-    fig, axes = plt.subplots(1, 2, figsize=(11.0, 3.8), layout="constrained", sharey=True)
-    for ax, kind in zip(axes, ("impulse", "step"), strict=True):
-        for v, ls in zip(shown, ("-", "--", ":"), strict=False):
-            cells = sorted(
-                ((lvl, r) for (k, lvl), r in kept[v].items() if k in (kind, f"sweep_{kind}")),
-                key=lambda item: item[0],
-            )
-            seen: set[float] = set()
-            for lvl, res in cells:
-                if lvl in seen or lvl not in (10.0, 15.0, 20.0, 35.0, 45.0):
-                    continue
+    out = []
+    for v in shown:
+        seen: set[float] = set()
+        for (k, lvl), res in sorted(kept[v].items(), key=lambda item: item[0][1]):
+            if k in (kind, f"sweep_{kind}") and lvl in FIG3_SPEEDS_M_S and lvl not in seen:
                 seen.add(lvl)
-                lost = " (lost)" if res.lost[0] else ""
-                ax.plot(res.t_gt_ns / 1e9, _euler_deg(res, 0)[:, 1], ls=ls, lw=1.1,
-                        label=f"{VARIANT_LABELS[v]} {lvl:g} m/s{lost}")  # fmt: skip
-        ax.set_title(f"pitch under {kind} gust at 0.2 s")
-        ax.set_xlabel("time (s)")
-        ax.grid(alpha=0.3)
-        ax.legend(fontsize=7)
-    axes[0].set_ylabel("pitch θ (deg)")
-    axes[0].set_ylim(-60, 60)
+                out.append((v, lvl, res))
+    return out
+
+
+def _fig3(kept: Kept, out: Path) -> list[tuple[str, str]]:
+    """Pitch under gusts: held flights at their own scale (top), lost ones on ±90° (bottom).
+
+    A held response is about a degree while a lost flight leaves ±60°, so one axis shows
+    neither; colour is the wind speed, line style the variant, legends sit beside the axes.
+    """
+    flights = {kind: _fig3_flights(kept, kind) for kind in ("impulse", "step")}
+    if not any(flights.values()):
+        return []
+    colours = dict(zip(FIG3_SPEEDS_M_S, plt.get_cmap("viridis")(np.linspace(0, 0.9, 5)),
+                       strict=True))  # fmt: skip
+    styles = dict(zip(("impc", "ppo"), ("-", "--"), strict=True))
+    fig, axes = plt.subplots(2, 2, figsize=(12.0, 6.4), layout="constrained", sharex=True)
+    for col, kind in enumerate(("impulse", "step")):
+        held_ax, lost_ax = axes[0, col], axes[1, col]
+        for v, lvl, res in flights[kind]:
+            t_s = res.t_gt_ns / 1e9
+            euler = _euler_deg(res, 0)
+            label = f"{VARIANT_LABELS[v]} {lvl:g} m/s"
+            kw = {"color": colours[lvl], "ls": styles.get(v, ":"), "lw": 1.2}
+            if not res.lost[0]:
+                held_ax.plot(t_s, euler[:, 1], label=label, **kw)
+                continue
+            tilt = np.abs(euler[:, :2]).max(-1)
+            k = int(np.argmax(tilt > LOSS_TILT_DEG)) if (tilt > LOSS_TILT_DEG).any() else -1
+            lost_ax.plot(t_s[: k + 1 if k >= 0 else None],
+                         np.clip(euler[: k + 1 if k >= 0 else None, 1], -90, 90),
+                         label=f"{label}, lost at {t_s[k]:.2f} s", **kw)  # fmt: skip
+            lost_ax.plot(t_s[k], np.clip(euler[k, 1], -90, 90), "x", color=colours[lvl], ms=8)
+        held_ax.set_title(f"{kind} gust at 0.2 s: flights that held (own scale)")
+        lost_ax.set_title(f"{kind} gust: flights that lost control (× = tilt > 60°)")
+        for y in (-LOSS_TILT_DEG, LOSS_TILT_DEG):
+            lost_ax.axhline(y, color="0.5", lw=0.8, ls=":")
+        lost_ax.set_ylim(-90, 90)
+        if not lost_ax.lines[2:]:
+            lost_ax.text(0.5, 0.5, "no flight lost", transform=lost_ax.transAxes,
+                         ha="center", va="center", color="0.4")  # fmt: skip
+        lost_ax.set_xlabel("time (s)")
+        for ax in (held_ax, lost_ax):
+            ax.grid(alpha=0.3)
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
+    axes[0, 0].set_ylabel("pitch θ (deg)")
+    axes[1, 0].set_ylabel("pitch θ (deg)")
     save_png(fig, out / "fig3_pitch_wind.png")
     return [("Pitch response under impulse and step gusts, paper Fig. 3", "fig3_pitch_wind.png")]
 
