@@ -15,6 +15,8 @@ from torch import Tensor
 from impc.dynamics.vehicle import VehicleParams
 from impc.evaluation.variants import Flyable
 from impc.metrics.flight import flight_metrics
+from impc.scale.executor import DoneHook, Executor, LocalExecutor
+from impc.scale.shards import shard_indices
 from impc.sim.config import FlightSpec, SimConfig
 from impc.sim.scenario import Scenario, WindSpec
 from impc.sim.simulator import Controller, Estimator, EstimatorFactory, SimResult, fly
@@ -60,40 +62,87 @@ def duration_batches(
         yield idx, specs
 
 
+@dataclass(frozen=True)
+class VariantBatch:
+    """One shard of the grid: one variant over one duration batch of cells × seeds."""
+
+    flyable: Flyable
+    flights: tuple[FlightSpec, ...]
+    truth: VehicleParams
+    sim: SimConfig
+
+
+def fly_variant_batch(job: VariantBatch) -> SimResult:
+    """Fly one :class:`VariantBatch` with a fresh controller of its variant."""
+    return fly(list(job.flights), job.flyable.make_controller(), job.truth, job.sim,
+               estimator=job.flyable.estimator)  # fmt: skip
+
+
 def fly_cells(
-    flyable: Flyable,
+    flyables: Sequence[Flyable],
     cells: Sequence[Cell],
     seeds_per_cell: int,
     truth: VehicleParams,
     sim: SimConfig,
     stage_seed: int,
     keep: Callable[[Cell], bool] = lambda c: False,
-    progress: Callable[[int], None] | None = None,
-) -> tuple[pl.DataFrame, dict[tuple[str, float], SimResult]]:
-    """Fly every cell × seed with one variant (one batch per duration) and score the flights.
+    shard_flights: int | None = None,
+    executor: Executor | None = None,
+    on_done: DoneHook | None = None,
+) -> list[tuple[pl.DataFrame, dict[tuple[str, float], SimResult]]]:
+    """Fly every cell × seed with each variant and score the flights.
+
+    Shards (per variant, in order: each duration batch cut every ``shard_flights`` flights,
+    None: uncut) run on ``executor`` (default: this process); ``on_done`` is called with a
+    shard's index as it finishes. The cut depends on the params only, never the executor.
 
     Returns:
-        One row per flight (variant, kind, level, seed and the DESIGN §5 metrics), and the
-        simulation results of the cells ``keep`` selects (for figures).
+        Per variant: one row per flight (variant, kind, level, seed and the DESIGN §5
+        metrics), and the simulation results of the cells ``keep`` selects (for figures).
     """
-    rows: list[dict[str, Any]] = []
-    kept: dict[tuple[str, float], SimResult] = {}
-    for idx, specs in duration_batches(cells, stage_seed, seeds_per_cell):
-        res = fly(specs, flyable.make_controller(), truth, sim,
-                  progress=progress, estimator=flyable.estimator)  # fmt: skip
-        for j, i in enumerate(idx):
-            c = cells[i]
-            for k in range(seeds_per_cell):
-                b = j * seeds_per_cell + k
-                m = flight_metrics(res, b)
-                rows.append({
-                    "variant": flyable.variant.value, "kind": c.kind, "level": float(c.level),
-                    "seed": specs[b].seed, **m.as_dict(),
-                })  # fmt: skip
-            if keep(c):
-                sl = slice(j * seeds_per_cell, (j + 1) * seeds_per_cell)
-                kept[(c.kind, float(c.level))] = _subset(res, sl)
-    return pl.DataFrame(rows), kept
+    batches = list(duration_batches(cells, stage_seed, seeds_per_cell))
+    cuts = [shard_indices([0] * len(specs), shard_flights) for _, specs in batches]
+    jobs = [VariantBatch(fl, tuple(specs[b] for b in cut), truth, sim)
+            for fl in flyables for (_, specs), bc in zip(batches, cuts, strict=True)
+            for cut in bc]  # fmt: skip
+    results = (executor or LocalExecutor()).map(fly_variant_batch, jobs, on_done)
+    out: list[tuple[pl.DataFrame, dict[tuple[str, float], SimResult]]] = []
+    for flyable in flyables:
+        rows: list[dict[str, Any]] = []
+        kept: dict[tuple[str, float], SimResult] = {}
+        for (idx, specs), bc in zip(batches, cuts, strict=True):
+            parts = [next(results) for _ in bc]
+            res = parts[0] if len(parts) == 1 else _concat(parts)
+            for j, i in enumerate(idx):
+                c = cells[i]
+                for k in range(seeds_per_cell):
+                    b = j * seeds_per_cell + k
+                    m = flight_metrics(res, b)
+                    rows.append({
+                        "variant": flyable.variant.value, "kind": c.kind, "level": float(c.level),
+                        "seed": specs[b].seed, **m.as_dict(),
+                    })  # fmt: skip
+                if keep(c):
+                    sl = slice(j * seeds_per_cell, (j + 1) * seeds_per_cell)
+                    kept[(c.kind, float(c.level))] = _subset(res, sl)
+        out.append((pl.DataFrame(rows), kept))
+    return out
+
+
+def _concat(parts: Sequence[SimResult]) -> SimResult:
+    """Shards of one duration batch (consecutive flights) as one result."""
+    first = parts[0]
+
+    def cat(name: str) -> F64:
+        return np.concatenate([getattr(p, name) for p in parts])
+
+    return SimResult(
+        t_gt_ns=first.t_gt_ns, t_imu_ns=first.t_imu_ns, t_ctrl_ns=first.t_ctrl_ns,
+        gt_state=cat("gt_state"), gyro_rad_s=cat("gyro_rad_s"), accel_m_s2=cat("accel_m_s2"),
+        estimate=cat("estimate"), control=cat("control"), disturbance=cat("disturbance"),
+        lost=np.concatenate([p.lost for p in parts]), lost_time_s=cat("lost_time_s"),
+        gyro_cov=first.gyro_cov, accel_cov=first.accel_cov,
+    )  # fmt: skip
 
 
 def _subset(res: SimResult, sl: slice) -> SimResult:
@@ -160,4 +209,13 @@ def step_runtime_ms(
     return 1e3 * float(np.median(warm)), 1e3 * float(np.median(per_step))
 
 
-__all__ = ["Cell", "duration_batches", "eval_seed", "fly_cells", "step_runtime_ms", "with_speed"]
+__all__ = [
+    "Cell",
+    "VariantBatch",
+    "duration_batches",
+    "eval_seed",
+    "fly_cells",
+    "fly_variant_batch",
+    "step_runtime_ms",
+    "with_speed",
+]

@@ -16,7 +16,7 @@ and PPO (whose actions are Iris-sized wrenches) is not flown.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -33,13 +33,14 @@ from impc.estimation.strapdown_fast import FastStrapdown
 from impc.evaluation.grid import Cell, duration_batches
 from impc.evaluation.variants import Flyable
 from impc.metrics.flight import flight_metrics
+from impc.scale.executor import DoneHook, Executor, LocalExecutor
 from impc.sim.config import FlightSpec, SimConfig
 from impc.sim.rotorpy_imu import ImuSource
 from impc.sim.rotorpy_plant import fly_rotorpy, scenario_wind
 from impc.sim.rotorpy_rng import LegacyStream, stream_seed
 from impc.sim.rotorpy_vehicle import Airframe
 from impc.sim.rotorpy_wind import RotorPyWind, dryden, sample_wind
-from impc.sim.simulator import Controller, Estimator, EstimatorFactory
+from impc.sim.simulator import Controller, Estimator, EstimatorFactory, SimResult
 
 F64 = npt.NDArray[np.float64]
 
@@ -129,79 +130,96 @@ def stacked_estimator(parts: Sequence[tuple[EstimatorFactory | None, int]]) -> E
     return make
 
 
+def _wind_of(f: FlightSpec, dryden_of: dict[str, DrydenSpec], dt_s: float) -> RotorPyWind:
+    d = dryden_of.get(f.scenario.name)
+    return scenario_wind(f) if d is None else dryden(d.sigma, np.zeros(3), d.altitude_m, dt_s)
+
+
+@dataclass(frozen=True)
+class RotorPyBatch:
+    """One shard: every variant over one duration batch of cells × seeds on one airframe."""
+
+    flyables: tuple[Flyable, ...]
+    flights: tuple[FlightSpec, ...]
+    airframe: Airframe
+    sim: SimConfig
+    imu: ImuSource
+    dryden_of: dict[str, DrydenSpec]
+
+
+def fly_rotorpy_batch(job: RotorPyBatch) -> SimResult:
+    """Fly one :class:`RotorPyBatch` as one RotorPy batch (variants stacked)."""
+    n, specs = len(job.flights), list(job.flights)
+    ctrl = StackedController([(fl.make_controller(), n) for fl in job.flyables])
+    est = stacked_estimator([(fl.estimator, n) for fl in job.flyables])
+    dt = job.sim.physics_dt_s
+    return fly_rotorpy(specs * len(job.flyables), ctrl, job.airframe, job.sim, imu=job.imu,
+                       estimator=est, wind=lambda f: _wind_of(f, job.dryden_of, dt))  # fmt: skip
+
+
 def fly_rotorpy_cells(
-    flyables: Sequence[Flyable],
+    fleets: Sequence[tuple[Airframe, Sequence[Flyable]]],
     cells: Sequence[Cell],
     seeds_per_cell: int,
-    af: Airframe,
     sim: SimConfig,
     stage_seed: int,
     imu: ImuSource,
     dryden_of: dict[str, DrydenSpec] | None = None,
-    progress: Callable[[int], None] | None = None,
+    executor: Executor | None = None,
+    on_done: DoneHook | None = None,
 ) -> pl.DataFrame:
-    """Fly every variant × cell × seed on ``af`` in RotorPy (one batch per duration).
+    """Fly every variant × cell × seed of each (airframe, variants) in RotorPy.
 
+    One shard per airframe and flight duration (airframes in order) runs on ``executor``
+    (default: this process); ``on_done`` is called with a shard's index as it finishes.
     ``dryden_of`` maps a cell's scenario name to its turbulence (other cells: their gust).
     Returns one row per flight: airframe, variant, kind, level, seed, the DESIGN §5 metrics,
     the peak aerodynamic force RotorPy applied (N) and the flight's RMS wind speed (m/s).
     """
     dryden_of = dryden_of or {}
     dt = sim.physics_dt_s
-
-    def wind(f: FlightSpec) -> RotorPyWind:
-        d = dryden_of.get(f.scenario.name)
-        return scenario_wind(f) if d is None else dryden(d.sigma, np.zeros(3), d.altitude_m, dt)
-
+    batches = list(duration_batches(cells, stage_seed, seeds_per_cell))
+    jobs = [RotorPyBatch(tuple(fls), tuple(specs), af, sim, imu, dryden_of)
+            for af, fls in fleets for _, specs in batches]  # fmt: skip
+    results = (executor or LocalExecutor()).map(fly_rotorpy_batch, jobs, on_done)
     rows: list[dict[str, Any]] = []
-    for idx, specs in duration_batches(cells, stage_seed, seeds_per_cell):
-        n = len(specs)
-        ctrl = StackedController([(fl.make_controller(), n) for fl in flyables])
-        est = stacked_estimator([(fl.estimator, n) for fl in flyables])
-        res = fly_rotorpy(
-            specs * len(flyables),
-            ctrl,
-            af,
-            sim,
-            imu=imu,
-            estimator=est,
-            wind=wind,
-            progress=progress,
-        )
-        n_phys = round(specs[0].scenario.duration_s * sim.physics_rate_hz)
-        wind_rms = [
-            float(
-                np.sqrt(
-                    (sample_wind(wind(f), LegacyStream(stream_seed(f.seed, 3)), n_phys, dt) ** 2)
-                    .sum(-1)
-                    .mean()
-                )
-            )
-            for f in specs
-        ]
-        for v, fl in enumerate(flyables):
-            for j, f in enumerate(specs):
-                b = v * n + j
-                c = cells[idx[j // seeds_per_cell]]
-                force = np.linalg.norm(res.disturbance[b, :, 0:3], axis=-1)
-                rows.append(
-                    {
-                        "airframe": af.name,
-                        "variant": fl.variant.value,
-                        "kind": c.kind,
-                        "level": float(c.level),
-                        "seed": f.seed,
-                        **flight_metrics(res, b).as_dict(),
-                        "peak_aero_force_n": float(np.nanmax(force)) if force.size else math.nan,
-                        "wind_rms_m_s": wind_rms[j],
-                    }
-                )
+    for af, flyables in fleets:
+        for idx, specs in batches:
+            res = next(results)
+            n = len(specs)
+            n_phys = round(specs[0].scenario.duration_s * sim.physics_rate_hz)
+            wind_rms = [
+                float(np.sqrt((sample_wind(_wind_of(f, dryden_of, dt),
+                                           LegacyStream(stream_seed(f.seed, 3)), n_phys, dt) ** 2)
+                              .sum(-1).mean()))
+                for f in specs
+            ]  # fmt: skip
+            for v, fl in enumerate(flyables):
+                for j, f in enumerate(specs):
+                    b = v * n + j
+                    c = cells[idx[j // seeds_per_cell]]
+                    force = np.linalg.norm(res.disturbance[b, :, 0:3], axis=-1)
+                    peak = float(np.nanmax(force)) if force.size else math.nan
+                    rows.append(
+                        {
+                            "airframe": af.name,
+                            "variant": fl.variant.value,
+                            "kind": c.kind,
+                            "level": float(c.level),
+                            "seed": f.seed,
+                            **flight_metrics(res, b).as_dict(),
+                            "peak_aero_force_n": peak,
+                            "wind_rms_m_s": wind_rms[j],
+                        }
+                    )
     return pl.DataFrame(rows)
 
 
 __all__ = [
     "DrydenSpec",
+    "RotorPyBatch",
     "StackedController",
+    "fly_rotorpy_batch",
     "fly_rotorpy_cells",
     "on_airframe",
     "stacked_estimator",

@@ -23,15 +23,15 @@ import numpy as np
 import torch
 from pydantic import BaseModel, ConfigDict, Field
 
-from impc.control.closed_loop import MPCController
 from impc.control.mpc import MPCConfig
 from impc.dynamics.vehicle import VehicleParams
 from impc.learn.dataset import StepData, build_steps
 from impc.learn.trainer import TrainerConfig, TrainState, make_state, train
+from impc.scale.executor import Executor, LocalExecutor
+from impc.scale.jobs import MPCBatch, fly_mpc_batch
 from impc.sim.config import FlightSpec, SimConfig
 from impc.sim.recording import flight_log
 from impc.sim.scenario import Scenario
-from impc.sim.simulator import fly
 
 
 class RoundsConfig(BaseModel):
@@ -73,9 +73,17 @@ def fly_steps(
     truth: VehicleParams,
     sim_config: SimConfig | None = None,
     mpc_config: MPCConfig | None = None,
+    executor: Executor | None = None,
 ) -> StepData:
-    """Fly ``flights`` with IMU+MPC believing ``believed`` and stack their steps."""
-    res = fly(flights, MPCController(believed, mpc_config), truth, sim_config)
+    """Fly ``flights`` with IMU+MPC believing ``believed`` and stack their steps.
+
+    The flights are one shard (one batch, as they always were), flown on ``executor``
+    (default: this process): a round's flights need the previous round's training, so the
+    rounds themselves stay serial.
+    """
+    job = MPCBatch(tuple(flights), believed, mpc_config or MPCConfig(), truth,
+                   sim_config or SimConfig())  # fmt: skip
+    (res,) = (executor or LocalExecutor()).map(fly_mpc_batch, [job])
     meta = {"vehicle": {"mass_kg": truth.mass_kg, "inertia_kgm2": truth.inertia_kgm2}}
     logs = [flight_log(res, i, meta) for i in range(len(flights))]
     return build_steps(logs, [f"{f.scenario.name}_{f.seed}" for f in flights])
@@ -95,6 +103,7 @@ def train_rounds(
     state: TrainState | None = None,
     start_round: int = 0,
     on_round: RoundHook | None = None,
+    executor: Executor | None = None,
 ) -> TrainState:
     """Alternate flying and training for ``cfg.rounds`` rounds (module docstring).
 
@@ -108,6 +117,7 @@ def train_rounds(
         state: continue from this state (a checkpoint written after round ``start_round-1``).
         start_round: first round to fly.
         on_round: called after each round with (round, vehicle it flew, state).
+        executor: where each round's flights are flown (default: this process).
 
     Returns:
         The state after the last round.
@@ -118,7 +128,8 @@ def train_rounds(
     mpc_cfg = MPCConfig(horizon=tc.mpc_horizon)
     for r in range(start_round, cfg.rounds):
         flown = believed_vehicle(state, nominal)
-        data = fly_steps(round_flights(cfg, scenarios, r), flown, truth, sim_config, mpc_cfg)
+        data = fly_steps(round_flights(cfg, scenarios, r), flown, truth, sim_config, mpc_cfg,
+                         executor)  # fmt: skip
         state = train(data, tc, state=state, nominal=nominal,
                       until=(r + 1) * cfg.iterations_per_round)  # fmt: skip
         if on_round is not None:

@@ -10,6 +10,7 @@ folder and renamed when complete.
 from __future__ import annotations
 
 import json
+from collections import Counter
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -36,9 +37,13 @@ from impc.report.tables import (
     to_markdown,
     write_table,
 )
+from impc.scale.config import ExecutorConfig
+from impc.scale.executor import open_executor
+from impc.scale.shards import shard_indices
 from impc.sim.config import SimConfig
 from impc.sim.scenario import Scenario, load_scenario
 from impc.sim.simulator import SimResult
+from impc.stages.executor import load_executor
 
 
 class SweepConfig(StrictConfig):
@@ -54,6 +59,12 @@ class EvalConfig(StrictConfig):
 
     seed: int = Field(description="stage seed (flights are disjoint from generate's)")
     seeds_per_cell: int = Field(10, ge=1, description="flights per table cell")
+    batch_size: int | None = Field(
+        None,
+        ge=1,
+        description="flights per shard (one variant, one duration); "
+        "null: a variant's flights of one duration in one shard",
+    )
     variants: list[Variant] = Field(description="variants to fly (missing models are errors)")
     mass_factor: float = Field(1.5, gt=0, description="initial-guess mass = truth × factor")
     inertia_factor: float = Field(1.5, gt=0, description="initial-guess inertia = truth × factor")
@@ -64,21 +75,23 @@ class EvalConfig(StrictConfig):
 
 
 class EvalPaths(BaseModel):
-    """The keys of section ``paths`` this stage uses."""
+    """The keys of section ``paths`` this stage uses, and where it flies (``executor``)."""
 
     model_config = ConfigDict(extra="ignore")
 
     scenarios_dir: Path
     models_dir: Path
     reports_dir: Path
+    executor: ExecutorConfig = Field(default_factory=ExecutorConfig)
 
 
 def load_config(params: Path, overrides: list[str] | None = None) -> tuple[EvalConfig, EvalPaths]:
-    """Sections ``eval`` (with overrides) and ``paths``."""
+    """Sections ``eval`` (with overrides), ``paths`` and ``executor``."""
     cfg = load_section(EvalConfig, params, "eval", overrides)
     if cfg.sweep.speeds_m_s != sorted(cfg.sweep.speeds_m_s) or not cfg.sweep.speeds_m_s:
         raise ConfigError("eval.sweep.speeds_m_s must be a non-empty increasing list", params)
-    return cfg, load_section(EvalPaths, params, "paths")
+    paths = load_section(EvalPaths, params, "paths")
+    return cfg, paths.model_copy(update={"executor": load_executor(params)})
 
 
 def _level(kind: str, sc: Scenario) -> float:
@@ -117,20 +130,27 @@ def run(
     cells = plan_cells(cfg, paths.scenarios_dir)
     flyables = [load(v, paths.models_dir, guess, MPCConfig()) for v in cfg.variants]
     sim = SimConfig()
-    n_ctrl = sum(round(c.scenario.duration_s * sim.control_rate_hz) for c in cells)
-    frames: list[pl.DataFrame] = []
-    kept: dict[str, dict[tuple[str, float], SimResult]] = {}
-    for vi, fl in enumerate(flyables):
+    sizes = Counter(c.scenario.duration_s for c in cells)
+    per_variant = sum(
+        len(shard_indices([0] * (n * cfg.seeds_per_cell), cfg.batch_size)) for n in sizes.values()
+    )
+    finished = 0
 
-        def tick(k: int, vi: int = vi, name: str = fl.variant.value) -> None:
-            if progress is not None:
-                progress(name, vi * n_ctrl + k, len(flyables) * n_ctrl)
+    def shard_done(i: int) -> None:
+        nonlocal finished
+        finished += 1
+        if progress is not None:
+            progress(cfg.variants[i // per_variant].value, finished, per_variant * len(flyables))
 
-        df, keep = fly_cells(fl, cells, cfg.seeds_per_cell, truth, sim, cfg.seed,
-                             keep=lambda c: c.kind != "initial" or c.level == 20.0,
-                             progress=tick)  # fmt: skip
-        frames.append(df)
-        kept[fl.variant.value] = keep
+    with open_executor(paths.executor) as ex:
+        flown = fly_cells(flyables, cells, cfg.seeds_per_cell, truth, sim, cfg.seed,
+                          keep=lambda c: c.kind != "initial" or c.level == 20.0,
+                          shard_flights=cfg.batch_size, executor=ex,
+                          on_done=shard_done)  # fmt: skip
+    frames = [df for df, _ in flown]
+    kept: dict[str, dict[tuple[str, float], SimResult]] = {
+        fl.variant.value: keep for fl, (_, keep) in zip(flyables, flown, strict=True)
+    }
     flights = pl.concat(frames)
     if flights.is_empty():
         raise ImpcError("eval: the flight set is empty")

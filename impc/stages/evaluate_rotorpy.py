@@ -29,10 +29,13 @@ from impc.evaluation.variants import Variant, load, model_dir
 from impc.io.atomic import atomic_dir
 from impc.report.cross_tables import cross_metrics, cross_report, cross_tables
 from impc.report.tables import aggregate, write_table
+from impc.scale.config import ExecutorConfig
+from impc.scale.executor import open_executor
 from impc.sim.config import SimConfig
 from impc.sim.rotorpy_imu import ImuSource
 from impc.sim.rotorpy_vehicle import AIRFRAMES, airframe
 from impc.sim.scenario import load_scenario
+from impc.stages.executor import load_executor
 
 RUNS_DIR = "runs"
 REPORT_DIR = "report"
@@ -71,6 +74,7 @@ class RotorPyPaths(BaseModel):
     models_dir: Path
     reports_dir: Path
     rotorpy_dir: Path
+    executor: ExecutorConfig = Field(default_factory=ExecutorConfig)
 
 
 def load_config(
@@ -85,7 +89,8 @@ def load_config(
             )
     if not cfg.airframes:
         raise ConfigError("eval_rotorpy.airframes: name at least one airframe", params)
-    return cfg, load_section(RotorPyPaths, params, "paths")
+    paths = load_section(RotorPyPaths, params, "paths")
+    return cfg, paths.model_copy(update={"executor": load_executor(params)})
 
 
 def plan_cells(
@@ -132,24 +137,23 @@ def run(
     mpc = MPCConfig()
     flyables = [load(v, paths.models_dir, guess, mpc) for v in cfg.variants]
     sim = SimConfig()
-    per_cell = round(cells[0].scenario.duration_s * sim.control_rate_hz)
-    durations = {c.scenario.duration_s for c in cells}
-    total = len(cfg.airframes) * sum(round(d * sim.control_rate_hz) for d in durations)
-    frames = []
-    for ai, name in enumerate(cfg.airframes):
+    n_batches = len({c.scenario.duration_s for c in cells})
+    n_shards = len(cfg.airframes) * n_batches
+    fleets = []
+    for name in cfg.airframes:
         af = airframe(name)
-        here = [f for f in (on_airframe(fl, af, truth, mpc) for fl in flyables) if f]
+        fleets.append((af, [f for f in (on_airframe(fl, af, truth, mpc) for fl in flyables) if f]))
+    finished = 0
 
-        def tick(k: int, ai: int = ai, name: str = name) -> None:
-            if progress is not None:
-                progress(name, ai * per_cell * len(durations) + k, total)
+    def shard_done(i: int) -> None:
+        nonlocal finished
+        finished += 1
+        if progress is not None:
+            progress(cfg.airframes[i // n_batches], finished, n_shards)
 
-        frames.append(
-            fly_rotorpy_cells(
-                here, cells, cfg.seeds_per_cell, af, sim, cfg.seed, cfg.imu, dryden_of, tick
-            )
-        )
-    flights = pl.concat(frames)
+    with open_executor(paths.executor) as ex:
+        flights = fly_rotorpy_cells(fleets, cells, cfg.seeds_per_cell, sim, cfg.seed, cfg.imu,
+                                    dryden_of, executor=ex, on_done=shard_done)  # fmt: skip
     if flights.is_empty():
         raise ImpcError("eval_rotorpy: the flight set is empty")
     metrics = _metrics(flights)

@@ -10,7 +10,7 @@ output intact. Same params → byte-identical files.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -21,17 +21,20 @@ from pydantic import BaseModel, ConfigDict, Field, PositiveInt, model_validator
 
 import impc
 from impc.config import StrictConfig, load_section
-from impc.control.closed_loop import MPCController
 from impc.control.mpc import MPCConfig
 from impc.dynamics.vehicle import VehicleParams
 from impc.errors import ConfigError
 from impc.io.atomic import atomic_dir
 from impc.io.writer import write_flight
 from impc.metrics.flight import flight_metrics
+from impc.scale.config import ExecutorConfig
+from impc.scale.executor import open_executor
+from impc.scale.jobs import MPCBatch, fly_mpc_batch
+from impc.scale.shards import shard_indices
 from impc.sim.config import FlightSpec, SimConfig
 from impc.sim.recording import flight_log
 from impc.sim.scenario import Scenario, load_scenarios
-from impc.sim.simulator import fly
+from impc.stages.executor import load_executor
 
 SPLITS = ("train", "test")
 INDEX_FILE = "flights.parquet"
@@ -92,12 +95,13 @@ class GenerateConfig(StrictConfig):
 
 
 class GeneratePaths(BaseModel):
-    """The keys of section ``paths`` this stage uses."""
+    """The keys of section ``paths`` this stage uses, and where it flies (``executor``)."""
 
     model_config = ConfigDict(extra="ignore")
 
     scenarios_dir: Path
     sim_dir: Path
+    executor: ExecutorConfig = Field(default_factory=ExecutorConfig)
 
 
 @dataclass(frozen=True)
@@ -113,10 +117,11 @@ class PlannedFlight:
 def load_config(
     params: Path, overrides: list[str] | None = None
 ) -> tuple[GenerateConfig, GeneratePaths]:
-    """Sections ``generate`` (with overrides) and ``paths`` of ``params``."""
+    """Sections ``generate`` (with overrides), ``paths`` and ``executor`` of ``params``."""
+    paths = load_section(GeneratePaths, params, "paths")
     return (
         load_section(GenerateConfig, params, "generate", overrides),
-        load_section(GeneratePaths, params, "paths"),
+        paths.model_copy(update={"executor": load_executor(params)}),
     )
 
 
@@ -143,13 +148,10 @@ def plan(cfg: GenerateConfig, scenarios_dir: Path) -> list[PlannedFlight]:
     return flights
 
 
-def _batches(flights: list[PlannedFlight], size: int) -> Iterator[list[PlannedFlight]]:
-    by_duration: dict[float, list[PlannedFlight]] = {}
-    for f in flights:
-        by_duration.setdefault(f.scenario.duration_s, []).append(f)
-    for group in by_duration.values():
-        for i in range(0, len(group), size):
-            yield group[i : i + size]
+def shards(flights: list[PlannedFlight], size: int) -> list[list[PlannedFlight]]:
+    """The plan cut into shards of at most ``size`` flights of one duration (plan order)."""
+    return [[flights[i] for i in idx]
+            for idx in shard_indices([f.scenario.duration_s for f in flights], size)]  # fmt: skip
 
 
 def _vehicle_dict(v: VehicleParams) -> dict[str, Any]:
@@ -169,7 +171,7 @@ def run(
     Args:
         cfg: the stage config.
         paths: scenario folder and output folder.
-        progress: called with (control steps done, total control steps).
+        progress: called with (control steps done, total control steps) after each shard.
         flights: the plan, if already made by :func:`plan` (it validates the scenarios).
     """
     flights = plan(cfg, paths.scenarios_dir) if flights is None else flights
@@ -201,20 +203,21 @@ def run(
         "has_ground_truth": True,
     }
     total = sum(round(f.scenario.duration_s * sim_cfg.control_rate_hz) for f in flights)
+    batches = shards(flights, cfg.batch_size)
+    jobs = [MPCBatch(tuple(FlightSpec(f.scenario, f.seed) for f in b), believed, mpc_cfg, truth,
+                     sim_cfg) for b in batches]  # fmt: skip
+    steps = [round(b[0].scenario.duration_s * sim_cfg.control_rate_hz) * len(b) for b in batches]
     done = 0
+
+    def shard_done(i: int) -> None:
+        nonlocal done
+        done += steps[i]
+        if progress is not None:
+            progress(done, total)
+
     rows: list[dict[str, Any]] = []
-    controller = MPCController(believed, mpc_cfg)
-    with atomic_dir(paths.sim_dir) as out:
-        for batch in _batches(flights, cfg.batch_size):
-            base = done
-
-            def tick(k: int, base: int = base, n: int = len(batch)) -> None:
-                if progress is not None:
-                    progress(base + k * n, total)
-
-            specs = [FlightSpec(f.scenario, f.seed) for f in batch]
-            sim = fly(specs, controller, truth, sim_cfg, progress=tick)
-            done = base + sim.control.shape[1] * len(batch)
+    with atomic_dir(paths.sim_dir) as out, open_executor(paths.executor) as ex:
+        for batch, sim in zip(batches, ex.map(fly_mpc_batch, jobs, shard_done), strict=True):
             for i, f in enumerate(batch):
                 m = flight_metrics(sim, i)
                 meta = {
@@ -259,4 +262,5 @@ __all__ = [
     "load_config",
     "plan",
     "run",
+    "shards",
 ]

@@ -37,8 +37,11 @@ from impc.learn.trainer import (
     make_state,
     save_checkpoint,
 )
+from impc.scale.config import ExecutorConfig
+from impc.scale.executor import open_executor
 from impc.sim.config import SimConfig
 from impc.sim.scenario import load_scenarios
+from impc.stages.executor import load_executor
 from impc.stages.generate import NoiseConfig
 from impc.stages.train import summary, tensors, write_curves
 
@@ -51,21 +54,23 @@ class TrainRoundsConfig(StrictConfig):
 
 
 class RoundsPaths(BaseModel):
-    """The keys of section ``paths`` this stage uses."""
+    """The keys of section ``paths`` this stage uses, and where it flies (``executor``)."""
 
     model_config = ConfigDict(extra="ignore")
 
     scenarios_dir: Path
     models_dir: Path
+    executor: ExecutorConfig = Field(default_factory=ExecutorConfig)
 
 
 def load_config(
     params: Path, overrides: list[str] | None = None
 ) -> tuple[TrainRoundsConfig, NoiseConfig, RoundsPaths]:
-    """Sections ``train_rounds`` (with overrides), ``generate.noise`` and ``paths``."""
+    """Sections ``train_rounds`` (with overrides), ``generate.noise``, ``paths``, ``executor``."""
     cfg = load_section(TrainRoundsConfig, params, "train_rounds", overrides)
     gen = load_section(_GenerateNoise, params, "generate")
-    return cfg, gen.noise, load_section(RoundsPaths, params, "paths")
+    paths = load_section(RoundsPaths, params, "paths")
+    return cfg, gen.noise, paths.model_copy(update={"executor": load_executor(params)})
 
 
 class _GenerateNoise(BaseModel):
@@ -115,11 +120,13 @@ def run(
         if progress is not None:
             progress(r + 1, cfg.rounds.rounds, st.curves[-1])
 
-    state = train_rounds(cfg.rounds, cfg.trainer, scenarios, truth, sim_config=sim_cfg,
-                         state=state, start_round=start, on_round=after_round)  # fmt: skip
-    # the summary's attitude RMSE: on the flights the final belief flies (one more round)
-    final = round_flights(cfg.rounds, scenarios, cfg.rounds.rounds)
-    data = fly_steps(final, believed_vehicle(state, truth), truth, sim_cfg)
+    with open_executor(paths.executor) as ex:
+        state = train_rounds(cfg.rounds, cfg.trainer, scenarios, truth, sim_config=sim_cfg,
+                             state=state, start_round=start, on_round=after_round,
+                             executor=ex)  # fmt: skip
+        # the summary's attitude RMSE: on the flights the final belief flies (one more round)
+        final = round_flights(cfg.rounds, scenarios, cfg.rounds.rounds)
+        data = fly_steps(final, believed_vehicle(state, truth), truth, sim_cfg, executor=ex)
     with atomic_dir(paths.models_dir / name) as out:
         save_file(tensors(state), str(out / "weights.safetensors"))
         info = summary(tc, state, data) | {"rounds": cfg.rounds.rounds}

@@ -1,0 +1,73 @@
+"""The executor seam: run a stage's shard jobs here or elsewhere, results in job order.
+
+A job is one shard's inputs (picklable); ``fn`` a module-level function of one job (so a
+Ray worker imports it from the same code). :class:`LocalExecutor` calls ``fn`` on each job
+in this process, in order: the stages' default path, with nothing imported from Ray.
+:func:`open_executor` builds the executor an :class:`~impc.scale.config.ExecutorConfig`
+names; the Ray one lives in :mod:`impc.scale.ray_executor`, imported only when asked for.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Callable, Iterator, Sequence
+from typing import Protocol, TypeVar
+
+from impc.scale.config import ExecutorConfig
+
+J = TypeVar("J")
+R = TypeVar("R")
+
+DoneHook = Callable[[int], None]
+"""Called with a job's index once its result is in (any order)."""
+
+
+class Executor(Protocol):
+    """Runs ``fn`` over jobs and yields the results in job order."""
+
+    def map(
+        self, fn: Callable[[J], R], jobs: Sequence[J], on_done: DoneHook | None = None
+    ) -> Iterator[R]:
+        """``fn(job)`` for every job, yielded in job order; ``on_done(i)`` as each finishes."""
+        ...
+
+    def close(self) -> None:
+        """Release what the executor holds (a cluster connection)."""
+        ...
+
+
+class LocalExecutor:
+    """Every job in this process, one after the other (today's single-process path)."""
+
+    def map(
+        self, fn: Callable[[J], R], jobs: Sequence[J], on_done: DoneHook | None = None
+    ) -> Iterator[R]:
+        """``fn(job)`` for every job in order; ``on_done(i)`` after each."""
+        for i, job in enumerate(jobs):
+            out = fn(job)
+            if on_done is not None:
+                on_done(i)
+            yield out
+
+    def close(self) -> None:
+        """Nothing to release."""
+
+
+@contextlib.contextmanager
+def open_executor(cfg: ExecutorConfig | None = None) -> Iterator[Executor]:
+    """The executor ``cfg`` names (default local), closed when the block ends."""
+    cfg = cfg or ExecutorConfig()
+    ex: Executor
+    if cfg.kind == "local":
+        ex = LocalExecutor()
+    else:
+        from impc.scale.ray_executor import RayExecutor
+
+        ex = RayExecutor(cfg)
+    try:
+        yield ex
+    finally:
+        ex.close()
+
+
+__all__ = ["DoneHook", "Executor", "LocalExecutor", "open_executor"]
