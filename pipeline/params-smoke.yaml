@@ -4,6 +4,8 @@ paths: {scenarios_dir: pipeline/scenarios, sources_file: pipeline/sources.yaml,
   samples_dir: datasets/samples, sim_dir: datasets/sim,
   real_dir: datasets/real, models_dir: datasets/models, reports_dir: datasets/reports,
   rotorpy_dir: datasets/rotorpy}
+executor: {kind: local, address: auto, num_cpus: 1, embedded_cpus: null, connect_timeout_s: 30,
+  max_retries: 3, max_pending: 64}
 ingest:
   only: []
   quality: {gap_factor: 2.5, rate_window_s: 1.0, rate_tolerance: 0.2}

@@ -11,6 +11,15 @@ paths:
   reports_dir: datasets/reports
   rotorpy_dir: datasets/rotorpy   # eval_rotorpy: runs/ (RotorPy flights), report/ (beside ours)
 
+executor:                 # where generate, eval, eval --plant rotorpy and train --rounds fly (docs/SCALE.md);
+  kind: local             # never changes the outputs. local: this process, no Ray | ray: each shard a Ray task
+  address: auto           # ray: auto (the `ray start` cluster here) | host:port | ray://host:port | null (embedded)
+  num_cpus: 1             # ray: CPUs reserved per shard task
+  embedded_cpus: null     # ray, address null: CPUs of the embedded Ray (null: all)
+  connect_timeout_s: 30   # ray: an unreachable head is an error after this, s
+  max_retries: 3          # ray: reruns of a shard whose worker process died
+  max_pending: 64         # ray: shards submitted ahead of the results collected
+
 ingest:
   only: []            # source names; empty: every source in sources.yaml
   quality:
