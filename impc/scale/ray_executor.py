@@ -1,11 +1,12 @@
 """Shards as Ray tasks: the only module of the project that imports Ray.
 
-Each job is one task (``num_cpus`` per task, ``max_retries`` reruns when its worker process
-dies); at most ``max_pending`` tasks are in flight, results are collected as they finish
-and yielded in job order, so the driver holds few results at once. Before connecting, the
-head's address is probed over TCP for ``connect_timeout_s``: an unreachable head is a
-one-line :class:`~impc.errors.ImpcError`, not a hang. Workers import the project from their
-own environment (``PYTHONPATH`` of ``ray start``, or the installed package): docs/SCALE.md.
+Each job is one task (``num_cpus`` per task, and as many numba threads; ``max_retries``
+reruns when its worker process dies); at most ``max_pending`` tasks are in flight, results
+are collected as they finish and yielded in job order, so the driver holds few results at
+once. Before connecting, the head's address is probed over TCP for ``connect_timeout_s``:
+an unreachable head is a one-line :class:`~impc.errors.ImpcError`, not a hang. Workers
+import the project from their own environment (``PYTHONPATH`` of ``ray start``, or the
+installed package): docs/SCALE.md.
 """
 
 from __future__ import annotations
@@ -74,13 +75,15 @@ class RayExecutor:
         self.cfg = cfg
         if ray.is_initialized():
             ray.shutdown()
+        # numba's kernels (prange) would otherwise start a thread per core of the node
+        env = {"env_vars": {"NUMBA_NUM_THREADS": str(max(1, int(cfg.num_cpus)))}}
         if cfg.address is None:
             ray.init(num_cpus=cfg.embedded_cpus, include_dashboard=False,
-                     configure_logging=False)  # fmt: skip
+                     configure_logging=False, runtime_env=env)  # fmt: skip
         else:
             address = _resolve(cfg.address)
             probe(address, cfg.connect_timeout_s)
-            ray.init(address=address, configure_logging=False)
+            ray.init(address=address, configure_logging=False, runtime_env=env)
         self._task = ray.remote(_call).options(
             num_cpus=cfg.num_cpus, max_retries=cfg.max_retries, retry_exceptions=False
         )

@@ -38,7 +38,10 @@ pytest.importorskip("ray")
 pytestmark = pytest.mark.slow
 
 ROOT = Path(impc.__file__).resolve().parent.parent
-ENV = {**os.environ, "PYTHONPATH": str(ROOT), "RAY_USAGE_STATS_ENABLED": "0"}
+# A loopback-only cluster: no token (Ray 2.60 would otherwise share ~/.ray/auth_token with
+# whatever else on the machine made one).
+RAY_ENV = {"RAY_USAGE_STATS_ENABLED": "0", "RAY_AUTH_MODE": "disabled"}
+ENV = {**os.environ, "PYTHONPATH": str(ROOT), **RAY_ENV}
 
 
 @dataclass
@@ -93,6 +96,13 @@ def _stop(cluster: Cluster) -> None:
 
 @pytest.fixture(scope="module")
 def cluster(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Cluster]:
+    with pytest.MonkeyPatch.context() as mp:  # the in-process driver of the fault tests
+        for k, v in RAY_ENV.items():
+            mp.setenv(k, v)
+        yield from _cluster(tmp_path_factory)
+
+
+def _cluster(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Cluster]:
     base = tmp_path_factory.mktemp("ray")
     port = _free_port()
     common = ["--num-cpus", "1", "--disable-usage-stats", "--object-store-memory",
