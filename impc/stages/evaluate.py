@@ -1,10 +1,10 @@
 """Stage ``eval``: fly every variant through the paper's scenarios; tables, figures, report.
 
-Reads section ``eval`` (:class:`EvalConfig`) and ``paths`` of ``params.yaml`` and the trained
-models; writes ``<reports_dir>/``: ``metrics.json`` (DVC metrics), ``flights.csv`` (every
-flight), ``table1_initial.{md,csv}``, ``table2_wind.{md,csv}``, ``breaking_speeds.{md,csv}``,
-PNG figures and ``report.md``. All of it is built in a temporary
-folder and renamed when complete.
+Reads section ``eval`` (:class:`EvalConfig`), ``paths`` and ``executor`` of ``params.yaml``
+and the trained models; writes ``<reports_dir>/``: ``metrics.json`` (DVC metrics),
+``flights.csv`` (every flight), ``table1_initial.{md,csv}``, ``table2_wind.{md,csv}``,
+``breaking_speeds.{md,csv}``, PNG figures and ``report.md``. All of it is built in a
+temporary folder and renamed when complete.
 """
 
 from __future__ import annotations

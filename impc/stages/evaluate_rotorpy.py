@@ -1,6 +1,7 @@
 """Stage ``eval --plant rotorpy``: fly the variants in RotorPy; ``eval --compare``: tables.
 
-Reads section ``eval_rotorpy`` (:class:`EvalRotorPyConfig`) and ``paths``. Flying writes
+Reads section ``eval_rotorpy`` (:class:`EvalRotorPyConfig`), ``paths`` and ``executor``.
+Flying writes
 ``<rotorpy_dir>/runs/``: ``flights.csv`` (every RotorPy flight) and ``metrics.json``.
 Comparing reads that and our own ``<reports_dir>/flights.csv`` (stage ``eval``) and writes
 ``<rotorpy_dir>/report/``: ``table1_cross``, ``table2_cross``, ``table_dryden`` (.md, .csv),

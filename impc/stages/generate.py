@@ -1,6 +1,7 @@
 """Stage ``generate``: fly the scenarios with IMU+MPC (initial-guess parameters) and log them.
 
-Reads section ``generate`` (:class:`GenerateConfig`) and ``paths`` of ``params.yaml``;
+Reads section ``generate`` (:class:`GenerateConfig`), ``paths`` and ``executor`` (where the
+shards fly: docs/SCALE.md) of ``params.yaml``;
 writes ``<sim_dir>/{train,test}/<flight>/`` (rosbag2 + MCAP) and ``<sim_dir>/flights.parquet``
 (id, split, scenario, seed, duration, lost-control flag). The whole ``sim_dir`` is built
 under a temporary name and renamed when complete, so an interrupted run leaves the previous
