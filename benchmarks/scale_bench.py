@@ -4,10 +4,11 @@ The stage itself (:func:`impc.stages.generate.run`, IMU+MPC in the loop, horizon
 pipeline's 5 s scenarios) flies the same plan three times in one run: ``executor`` local,
 Ray with 1 worker, Ray with 2 workers (``address: null``, ``embedded_cpus`` 1 and 2), and
 checks that the three outputs are the same bytes. Then, on a warm 1-worker Ray: the overhead
-per shard (a task that returns a shard's worth of results without flying), the driver's
-serial work per flight (metrics + FlightLog + MCAP write), a worker's peak memory, and the
-number of workers at which the driver saturates. Run: ``python benchmarks/scale_bench.py``
-(``--flights-per-scenario 2 --batch-size 2``: 9 flights in 5 shards).
+per shard (a task that returns a shard's worth of results without flying), a worker's time
+per flight (flying; flying + scoring + encoding, which Ray workers do), the driver's serial
+work per flight (local path: metrics + FlightLog + MCAP write; Ray path: storing the encoded
+files), a worker's peak memory, and the number of workers at which the driver saturates.
+Run: ``python benchmarks/scale_bench.py`` (defaults: 9 flights in 5 shards).
 """
 
 from __future__ import annotations
@@ -30,7 +31,7 @@ from impc.io.writer import write_flight
 from impc.metrics.flight import flight_metrics
 from impc.scale.config import ExecutorConfig
 from impc.scale.executor import LocalExecutor, open_executor
-from impc.scale.jobs import MPCBatch, fly_mpc_batch
+from impc.scale.jobs import EncodeBatch, EncodedFlight, MPCBatch, fly_encode_batch, fly_mpc_batch
 from impc.sim.config import FlightSpec, SimConfig
 from impc.sim.recording import flight_log
 from impc.sim.scenario import load_scenario
@@ -63,11 +64,16 @@ def _zeros_like_shard(job: tuple[SimResult, int]) -> SimResult:
     return SimResult(**{k: np.copy(v) for k, v in res.__dict__.items()})
 
 
-def _fly_and_measure(job: MPCBatch) -> tuple[float, int]:
-    """Fly a shard; (seconds, peak RSS of this worker in bytes)."""
+def _fly_and_measure(job: EncodeBatch) -> tuple[float, float, int, list[EncodedFlight]]:
+    """Fly a shard, then fly and encode it (what a Ray worker does in generate):
+    (flying s, flying + scoring + encoding s, peak RSS of this worker in bytes, flights)."""
     t0 = time.perf_counter()
-    fly_mpc_batch(job)
-    return time.perf_counter() - t0, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    fly_mpc_batch(job.batch)
+    t1 = time.perf_counter()
+    flown = fly_encode_batch(job)
+    t2 = time.perf_counter()
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    return t1 - t0, t2 - t1, rss, flown
 
 
 def main() -> None:
@@ -112,39 +118,50 @@ def main() -> None:
     specs = tuple(FlightSpec(load_scenario(ROOT / "pipeline" / "scenarios" / f"{s}.yaml"), i)
                   for i, s in enumerate(SCENARIOS[: cfg.batch_size]))  # fmt: skip
     job = MPCBatch(specs, truth.scaled(1.5, 1.5), MPCConfig(horizon=20), truth, sim)
+    ejob = EncodeBatch(job, tuple({"seed": f.seed} for f in specs))
     t_connect = time.perf_counter()
     with open_executor(ExecutorConfig(kind="ray", address=None, embedded_cpus=1)) as ex:
         t_connect = time.perf_counter() - t_connect
         t0 = time.perf_counter()
-        (first,) = ex.map(_fly_and_measure, [job])
+        (first,) = ex.map(_fly_and_measure, [ejob])
         t_first = time.perf_counter() - t0
-        (warm,) = ex.map(_fly_and_measure, [job])
+        (warm,) = ex.map(_fly_and_measure, [ejob])
         res = fly_mpc_batch(job)
         k = 20
         t0 = time.perf_counter()
         list(ex.map(_zeros_like_shard, [(res, i) for i in range(k)]))
         overhead = (time.perf_counter() - t0) / k
     shard_mb = sum(v.nbytes for v in res.__dict__.values() if isinstance(v, np.ndarray)) / 1e6
+    enc_mb = sum(len(b) for e in warm[3] for b in e.files.values()) / 1e6
     t_local = time.perf_counter()
     next(LocalExecutor().map(fly_mpc_batch, [job]))
     t_local = time.perf_counter() - t_local
+    nf = len(specs)
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         for i, f in enumerate(specs):
             flight_metrics(res, i)
             write_flight(Path(tmp) / f"f{i}", flight_log(res, i, {"seed": f.seed}))
-        driver = (time.perf_counter() - t0) / len(specs)
-    fly_s = warm[0] / len(specs)
+        driver_local = (time.perf_counter() - t0) / nf
+        t0 = time.perf_counter()
+        for i, e in enumerate(warm[3]):
+            d = Path(tmp) / f"g{i}"
+            d.mkdir()
+            for name, data in e.files.items():
+                (d / name).write_bytes(data)
+        driver_ray = (time.perf_counter() - t0) / nf
     print(f"ray start (embedded, 1 CPU): {t_connect:.1f} s; first shard incl. worker start "
           f"{t_first:.1f} s (flying {first[0]:.1f} s)")  # fmt: skip
-    print(f"flying per flight: worker {fly_s:.2f} s, this process {t_local / len(specs):.2f} s")
-    print(f"overhead per shard ({len(specs)} flights, {shard_mb:.2f} MB of results): "
-          f"{1e3 * overhead:.1f} ms")  # fmt: skip
-    print(f"driver per flight (metrics + FlightLog + MCAP write): {1e3 * driver:.0f} ms")
-    per = shard_mb / len(specs)
-    print(f"worker peak RSS: {warm[1] / 2**20:.0f} MiB; results per flight {per:.2f} MB")
-    sat = fly_s / (driver + overhead / len(specs))
-    print(f"the driver saturates at ~{sat:.0f} workers (flying per flight / driver per flight)")
+    print(f"flying per flight: Ray worker {warm[0] / nf:.2f} s, this process {t_local / nf:.2f} s")
+    print(f"Ray worker per flight, flying + scoring + encoding: {warm[1] / nf:.2f} s")
+    print(f"overhead per shard ({nf} flights, {shard_mb:.2f} MB as SimResult, "
+          f"{enc_mb:.2f} MB encoded): {1e3 * overhead:.1f} ms")  # fmt: skip
+    print(f"driver per flight, local path (metrics + FlightLog + MCAP write): "
+          f"{1e3 * driver_local:.0f} ms")  # fmt: skip
+    print(f"driver per flight, Ray path (store the encoded files): {1e3 * driver_ray:.1f} ms")
+    print(f"worker peak RSS: {warm[2] / 2**20:.0f} MiB")
+    sat = (warm[1] / nf) / (driver_ray + overhead / nf)
+    print(f"the driver saturates at ~{sat:.0f} workers (worker per flight / driver per flight)")
 
 
 if __name__ == "__main__":

@@ -27,10 +27,11 @@ from impc.dynamics.vehicle import VehicleParams
 from impc.errors import ConfigError
 from impc.io.atomic import atomic_dir
 from impc.io.writer import write_flight
+from impc.metrics.attitude import AttitudeMetrics
 from impc.metrics.flight import flight_metrics
 from impc.scale.config import ExecutorConfig
 from impc.scale.executor import open_executor
-from impc.scale.jobs import MPCBatch, fly_mpc_batch
+from impc.scale.jobs import EncodeBatch, MPCBatch, fly_encode_batch, fly_mpc_batch
 from impc.scale.shards import shard_indices
 from impc.sim.config import FlightSpec, SimConfig
 from impc.sim.recording import flight_log
@@ -216,28 +217,44 @@ def run(
         if progress is not None:
             progress(done, total)
 
+    def meta(f: PlannedFlight) -> dict[str, Any]:
+        return {**common, "flight_id": f.flight_id, "split": f.split, "seed": f.seed,
+                "scenario": f.scenario.model_dump(mode="json")}  # fmt: skip
+
     rows: list[dict[str, Any]] = []
     with atomic_dir(paths.sim_dir) as out, open_executor(paths.executor) as ex:
-        for batch, sim in zip(batches, ex.map(fly_mpc_batch, jobs, shard_done), strict=True):
-            for i, f in enumerate(batch):
-                m = flight_metrics(sim, i)
-                meta = {
-                    **common,
-                    "flight_id": f.flight_id,
-                    "split": f.split,
-                    "seed": f.seed,
-                    "scenario": f.scenario.model_dump(mode="json"),
-                }
-                write_flight(out / f.split / f.flight_id, flight_log(sim, i, meta))
-                rows.append({
-                    "id": f.flight_id, "split": f.split, "scenario": f.scenario.name,
-                    "seed": f.seed, "duration_s": f.scenario.duration_s,
-                    "lost_control": bool(sim.lost[i]), "settling_time_s": m.settling_time_s,
-                    "sse_deg": m.sse_deg, "imu_rmse_rad": m.imu_rmse_rad,
-                })  # fmt: skip
+        if paths.executor.kind == "local":  # fly, score and write here, shard by shard
+            for batch, sim in zip(batches, ex.map(fly_mpc_batch, jobs, shard_done), strict=True):
+                for i, f in enumerate(batch):
+                    m = flight_metrics(sim, i)
+                    write_flight(out / f.split / f.flight_id, flight_log(sim, i, meta(f)))
+                    rows.append(_row(f, bool(sim.lost[i]), m))
+        else:  # the workers also score and encode: the driver only stores the bytes
+            enc = [
+                EncodeBatch(j, tuple(meta(f) for f in b))
+                for j, b in zip(jobs, batches, strict=True)
+            ]
+            for batch, flown in zip(
+                batches, ex.map(fly_encode_batch, enc, shard_done), strict=True
+            ):
+                for f, e in zip(batch, flown, strict=True):
+                    d = out / f.split / f.flight_id
+                    d.mkdir(parents=True)
+                    for name, data in e.files.items():
+                        (d / name).write_bytes(data)
+                    rows.append(_row(f, e.lost, e.metrics))
         index = pl.DataFrame(rows).sort("id")
         index.write_parquet(out / INDEX_FILE, statistics=False)
     return index
+
+
+def _row(f: PlannedFlight, lost: bool, m: AttitudeMetrics) -> dict[str, Any]:
+    return {
+        "id": f.flight_id, "split": f.split, "scenario": f.scenario.name, "seed": f.seed,
+        "duration_s": f.scenario.duration_s, "lost_control": lost,
+        "settling_time_s": m.settling_time_s, "sse_deg": m.sse_deg,
+        "imu_rmse_rad": m.imu_rmse_rad,
+    }  # fmt: skip
 
 
 def summarise(index: pl.DataFrame) -> pl.DataFrame:
