@@ -1,6 +1,7 @@
 """Stage ``generate``: fly the scenarios with IMU+MPC (initial-guess parameters) and log them.
 
-Reads section ``generate`` (:class:`GenerateConfig`) and ``paths`` of ``params.yaml``;
+Reads section ``generate`` (:class:`GenerateConfig`), ``paths`` and ``executor`` (where the
+shards fly: docs/SCALE.md) of ``params.yaml``;
 writes ``<sim_dir>/{train,test}/<flight>/`` (rosbag2 + MCAP) and ``<sim_dir>/flights.parquet``
 (id, split, scenario, seed, duration, lost-control flag). The whole ``sim_dir`` is built
 under a temporary name and renamed when complete, so an interrupted run leaves the previous
@@ -10,7 +11,7 @@ output intact. Same params → byte-identical files.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -20,17 +21,20 @@ import polars as pl
 
 import impc
 from impc.config import load_section
-from impc.control.closed_loop import MPCController
 from impc.control.mpc import MPCConfig
 from impc.dynamics.vehicle import VehicleParams
 from impc.errors import ConfigError
 from impc.io.atomic import atomic_dir
 from impc.io.writer import write_flight
+from impc.metrics.attitude import AttitudeMetrics
 from impc.metrics.flight import flight_metrics
+from impc.scale.executor import open_executor
+from impc.scale.jobs import EncodeBatch, MPCBatch, fly_encode_batch, fly_mpc_batch
+from impc.scale.shards import shard_indices
 from impc.sim.config import FlightSpec, SimConfig
 from impc.sim.recording import flight_log
 from impc.sim.scenario import Scenario, load_scenarios
-from impc.sim.simulator import fly
+from impc.stages.executor import load_executor
 from impc.stages.sections import (
     GenerateConfig,
     GeneratePaths,
@@ -54,10 +58,11 @@ class PlannedFlight:
 def load_config(
     params: Path, overrides: list[str] | None = None
 ) -> tuple[GenerateConfig, GeneratePaths]:
-    """Sections ``generate`` (with overrides) and ``paths`` of ``params``."""
+    """Sections ``generate`` (with overrides), ``paths`` and ``executor`` of ``params``."""
+    paths = load_section(GeneratePaths, params, "paths")
     return (
         load_section(GenerateConfig, params, "generate", overrides),
-        load_section(GeneratePaths, params, "paths"),
+        paths.model_copy(update={"executor": load_executor(params)}),
     )
 
 
@@ -84,13 +89,10 @@ def plan(cfg: GenerateConfig, scenarios_dir: Path) -> list[PlannedFlight]:
     return flights
 
 
-def _batches(flights: list[PlannedFlight], size: int) -> Iterator[list[PlannedFlight]]:
-    by_duration: dict[float, list[PlannedFlight]] = {}
-    for f in flights:
-        by_duration.setdefault(f.scenario.duration_s, []).append(f)
-    for group in by_duration.values():
-        for i in range(0, len(group), size):
-            yield group[i : i + size]
+def shards(flights: list[PlannedFlight], size: int) -> list[list[PlannedFlight]]:
+    """The plan cut into shards of at most ``size`` flights of one duration (plan order)."""
+    return [[flights[i] for i in idx]
+            for idx in shard_indices([f.scenario.duration_s for f in flights], size)]  # fmt: skip
 
 
 def _vehicle_dict(v: VehicleParams) -> dict[str, Any]:
@@ -110,7 +112,7 @@ def run(
     Args:
         cfg: the stage config.
         paths: scenario folder and output folder.
-        progress: called with (control steps done, total control steps).
+        progress: called with (control steps done, total control steps) after each shard.
         flights: the plan, if already made by :func:`plan` (it validates the scenarios).
     """
     flights = plan(cfg, paths.scenarios_dir) if flights is None else flights
@@ -142,39 +144,56 @@ def run(
         "has_ground_truth": True,
     }
     total = sum(round(f.scenario.duration_s * sim_cfg.control_rate_hz) for f in flights)
+    batches = shards(flights, cfg.batch_size)
+    jobs = [MPCBatch(tuple(FlightSpec(f.scenario, f.seed) for f in b), believed, mpc_cfg, truth,
+                     sim_cfg) for b in batches]  # fmt: skip
+    steps = [round(b[0].scenario.duration_s * sim_cfg.control_rate_hz) * len(b) for b in batches]
     done = 0
+
+    def shard_done(i: int) -> None:
+        nonlocal done
+        done += steps[i]
+        if progress is not None:
+            progress(done, total)
+
+    def meta(f: PlannedFlight) -> dict[str, Any]:
+        return {**common, "flight_id": f.flight_id, "split": f.split, "seed": f.seed,
+                "scenario": f.scenario.model_dump(mode="json")}  # fmt: skip
+
     rows: list[dict[str, Any]] = []
-    controller = MPCController(believed, mpc_cfg)
-    with atomic_dir(paths.sim_dir) as out:
-        for batch in _batches(flights, cfg.batch_size):
-            base = done
-
-            def tick(k: int, base: int = base, n: int = len(batch)) -> None:
-                if progress is not None:
-                    progress(base + k * n, total)
-
-            specs = [FlightSpec(f.scenario, f.seed) for f in batch]
-            sim = fly(specs, controller, truth, sim_cfg, progress=tick)
-            done = base + sim.control.shape[1] * len(batch)
-            for i, f in enumerate(batch):
-                m = flight_metrics(sim, i)
-                meta = {
-                    **common,
-                    "flight_id": f.flight_id,
-                    "split": f.split,
-                    "seed": f.seed,
-                    "scenario": f.scenario.model_dump(mode="json"),
-                }
-                write_flight(out / f.split / f.flight_id, flight_log(sim, i, meta))
-                rows.append({
-                    "id": f.flight_id, "split": f.split, "scenario": f.scenario.name,
-                    "seed": f.seed, "duration_s": f.scenario.duration_s,
-                    "lost_control": bool(sim.lost[i]), "settling_time_s": m.settling_time_s,
-                    "sse_deg": m.sse_deg, "imu_rmse_rad": m.imu_rmse_rad,
-                })  # fmt: skip
+    with atomic_dir(paths.sim_dir) as out, open_executor(paths.executor) as ex:
+        if paths.executor.kind == "local":  # fly, score and write here, shard by shard
+            for batch, sim in zip(batches, ex.map(fly_mpc_batch, jobs, shard_done), strict=True):
+                for i, f in enumerate(batch):
+                    m = flight_metrics(sim, i)
+                    write_flight(out / f.split / f.flight_id, flight_log(sim, i, meta(f)))
+                    rows.append(_row(f, bool(sim.lost[i]), m))
+        else:  # the workers also score and encode: the driver only stores the bytes
+            enc = [
+                EncodeBatch(j, tuple(meta(f) for f in b))
+                for j, b in zip(jobs, batches, strict=True)
+            ]
+            for batch, flown in zip(
+                batches, ex.map(fly_encode_batch, enc, shard_done), strict=True
+            ):
+                for f, e in zip(batch, flown, strict=True):
+                    d = out / f.split / f.flight_id
+                    d.mkdir(parents=True)
+                    for name, data in e.files.items():
+                        (d / name).write_bytes(data)
+                    rows.append(_row(f, e.lost, e.metrics))
         index = pl.DataFrame(rows).sort("id")
         index.write_parquet(out / INDEX_FILE, statistics=False)
     return index
+
+
+def _row(f: PlannedFlight, lost: bool, m: AttitudeMetrics) -> dict[str, Any]:
+    return {
+        "id": f.flight_id, "split": f.split, "scenario": f.scenario.name, "seed": f.seed,
+        "duration_s": f.scenario.duration_s, "lost_control": lost,
+        "settling_time_s": m.settling_time_s, "sse_deg": m.sse_deg,
+        "imu_rmse_rad": m.imu_rmse_rad,
+    }  # fmt: skip
 
 
 def summarise(index: pl.DataFrame) -> pl.DataFrame:
@@ -200,4 +219,5 @@ __all__ = [
     "load_config",
     "plan",
     "run",
+    "shards",
 ]

@@ -21,6 +21,7 @@ from impc.learn.config import (
     RoundsConfig,
     TrainerConfig,
 )
+from impc.scale.config import ExecutorConfig
 from impc.sim.config import ImuSource
 
 # --- ingest
@@ -102,12 +103,13 @@ class GenerateConfig(StrictConfig):
 
 
 class GeneratePaths(BaseModel):
-    """The keys of section ``paths`` this stage uses."""
+    """The keys of section ``paths`` this stage uses, and where it flies (``executor``)."""
 
     model_config = ConfigDict(extra="ignore")
 
     scenarios_dir: Path
     sim_dir: Path
+    executor: ExecutorConfig = Field(default_factory=ExecutorConfig)
 
 
 # --- train
@@ -140,12 +142,13 @@ class TrainRoundsConfig(StrictConfig):
 
 
 class RoundsPaths(BaseModel):
-    """The keys of section ``paths`` this stage uses."""
+    """The keys of section ``paths`` this stage uses, and where it flies (``executor``)."""
 
     model_config = ConfigDict(extra="ignore")
 
     scenarios_dir: Path
     models_dir: Path
+    executor: ExecutorConfig = Field(default_factory=ExecutorConfig)
 
 
 # --- train_real
@@ -207,6 +210,12 @@ class EvalConfig(StrictConfig):
 
     seed: int = Field(description="stage seed (flights are disjoint from generate's)")
     seeds_per_cell: int = Field(10, ge=1, description="flights per table cell")
+    batch_size: int | None = Field(
+        None,
+        ge=1,
+        description="flights per shard (one variant, one duration); "
+        "null: a variant's flights of one duration in one shard",
+    )
     variants: list[Variant] = Field(description="variants to fly (missing models are errors)")
     mass_factor: float = Field(1.5, gt=0, description="initial-guess mass = truth × factor")
     inertia_factor: float = Field(1.5, gt=0, description="initial-guess inertia = truth × factor")
@@ -217,13 +226,14 @@ class EvalConfig(StrictConfig):
 
 
 class EvalPaths(BaseModel):
-    """The keys of section ``paths`` this stage uses."""
+    """The keys of section ``paths`` this stage uses, and where it flies (``executor``)."""
 
     model_config = ConfigDict(extra="ignore")
 
     scenarios_dir: Path
     models_dir: Path
     reports_dir: Path
+    executor: ExecutorConfig = Field(default_factory=ExecutorConfig)
 
 
 # --- evaluate_rotorpy
@@ -262,6 +272,7 @@ class RotorPyPaths(BaseModel):
     models_dir: Path
     reports_dir: Path
     rotorpy_dir: Path
+    executor: ExecutorConfig = Field(default_factory=ExecutorConfig)
 
 
 __all__ = [
