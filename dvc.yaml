@@ -16,6 +16,8 @@ stages:
       - impc/metrics
       - impc/stages/generate.py
       - impc/stages/sections.py
+      - impc/stages/executor.py
+      - impc/scale
       - impc/config.py
     params:
       - pipeline/params.yaml:
@@ -79,6 +81,8 @@ stages:
       - impc/report
       - impc/stages/train_rounds.py
       - impc/stages/sections.py
+      - impc/stages/executor.py
+      - impc/scale
       - impc/stages/train.py
       - impc/stages/generate.py
       - impc/config.py
@@ -152,6 +156,8 @@ stages:
       - impc/metrics
       - impc/stages/evaluate.py
       - impc/stages/sections.py
+      - impc/stages/executor.py
+      - impc/scale
       - impc/config.py
     params:
       - pipeline/params.yaml:
@@ -182,6 +188,8 @@ stages:
       - impc/io/atomic.py
       - impc/stages/evaluate_rotorpy.py
       - impc/stages/sections.py
+      - impc/stages/executor.py
+      - impc/scale
       - impc/config.py
     params:
       - pipeline/params.yaml:
