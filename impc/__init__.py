@@ -4,6 +4,8 @@ import hashlib
 import os
 from pathlib import Path
 
+from impc import runtime as _runtime
+
 __version__ = "0.1.0"
 
 # Modules whose kernels numba compiles with ``cache=True``.
@@ -34,5 +36,6 @@ def _numba_cache_dir() -> None:
     os.environ["NUMBA_CACHE_DIR"] = str(base / "impc-numba" / h.hexdigest()[:16])
 
 
+_runtime.pin_code_paths()  # before anything imports numpy, torch or numba
 _numba_cache_dir()
 __all__ = ["__version__"]
