@@ -3,8 +3,9 @@
 :func:`train_ppo` trains on :class:`~impc.learn.ppo_env.HoverVecEnv` (random initial
 attitude, wind up to 10 m/s) and writes, atomically, to ``out_dir``:
 
-- ``policy.zip``: the SB3 model; ``config.json``: the training config, the vehicle and the
-  package versions (what :class:`PPOController` needs to rebuild the maps);
+- ``policy.safetensors``: the actor-critic's weights (no pickle:
+  :mod:`impc.learn.ppo_store`); ``config.json``: the training config, the vehicle and the
+  package versions (what :class:`PPOController` needs to rebuild the network and the maps);
 - ``learning_curve.csv`` (one row per rollout: ``env_steps, mean_episode_reward,
   lost_fraction, mean_final_tilt_deg, episodes``) and ``learning_curve.png``;
 - ``summary.json``: final performance, wall time, env steps/s, and the wall time and env
@@ -20,9 +21,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import json
-import re
 import time
-import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,14 +35,17 @@ import torch
 from pydantic import BaseModel, ConfigDict, Field
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.policies import ActorCriticPolicy
 from torch import Tensor
 
 from impc.dynamics.vehicle import VehicleParams
+from impc.errors import ImpcError
 from impc.io.atomic import atomic_dir
 from impc.learn.ppo_env import ACT_SIZE, HoverVecEnv, PPOEnvConfig, action_to_wrench, observe
+from impc.learn.ppo_store import WEIGHTS_FILE, load_policy, policy_kwargs, save_weights
 from impc.sim.config import SimConfig
 
-POLICY_FILE = "policy.zip"
+POLICY_FILE = WEIGHTS_FILE
 CONFIG_FILE = "config.json"
 CURVE_CSV = "learning_curve.csv"
 CURVE_PNG = "learning_curve.png"
@@ -212,14 +214,13 @@ def random_policy(seed: int) -> Policy:
     return lambda obs: rng.uniform(-1.0, 1.0, (obs.shape[0], ACT_SIZE)).astype(np.float32)
 
 
-def model_policy(model: PPO) -> Policy:
-    """The deterministic (mean) action of an SB3 model."""
+def model_policy(model: PPO | ActorCriticPolicy) -> Policy:
+    """The deterministic (mean) action of an SB3 model or of its policy network."""
     return lambda obs: np.asarray(model.predict(obs, deterministic=True)[0], dtype=np.float32)
 
 
 def build_model(config: PPOTrainConfig, env: HoverVecEnv) -> PPO:
     """An untrained, seeded SB3 PPO on ``env`` with the config's hyper-parameters."""
-    arch = list(config.net_arch)
     return PPO(
         "MlpPolicy",
         env,
@@ -233,11 +234,7 @@ def build_model(config: PPOTrainConfig, env: HoverVecEnv) -> PPO:
         ent_coef=config.ent_coef,
         vf_coef=config.vf_coef,
         max_grad_norm=config.max_grad_norm,
-        policy_kwargs={
-            "net_arch": {"pi": arch, "vf": arch},
-            "activation_fn": torch.nn.Tanh,
-            "log_std_init": config.log_std_init,
-        },
+        policy_kwargs=policy_kwargs(config.net_arch, config.log_std_init),
         seed=config.seed,
         device="cpu",
         verbose=0,
@@ -273,36 +270,10 @@ def _write_curve(rows: list[dict[str, float]], csv_path: Path, png_path: Path, m
     plt.close(fig)
 
 
-_ADDRESS = re.compile(rb" at 0x[0-9a-f]+>")
-
-
-def _normalise_zip(path: Path) -> None:
-    """Rewrite a zip with fixed entry times and order, so the same policy gives the same bytes.
-
-    SB3 stamps every entry with the current time, and its description fields hold memory
-    addresses; nothing else in it varies between runs on one machine.
-    """
-    with zipfile.ZipFile(path) as zin:
-        entries = sorted((i.filename, zin.read(i.filename)) for i in zin.infolist())
-    # SB3's "data" JSON also carries human-readable reprs with memory addresses
-    # ("<function ... at 0x7f...>"); they are not used when loading.
-    entries = [(n, _ADDRESS.sub(b" at 0x0>", d) if n == "data" else d) for n, d in entries]
-    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as zout:
-        for name, data in entries:
-            info = zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0))
-            info.compress_type = zipfile.ZIP_DEFLATED
-            info.external_attr = 0o644 << 16
-            zout.writestr(info, data)
-
-
 def save_policy(model: PPO, config: PPOTrainConfig, vehicle: VehicleParams, folder: Path) -> None:
-    """Write ``policy.zip`` and ``config.json`` (what :class:`PPOController` loads) to a folder."""
+    """Write ``policy.safetensors`` and ``config.json`` (what :class:`PPOController` loads)."""
     folder = Path(folder)
-    # SB3 stores the wall-clock start and per-episode wall times in the zip (for its logs):
-    # leave them out, so the same policy gives the same bytes.
-    model.start_time = 0
-    model.save(folder / POLICY_FILE, exclude=["ep_info_buffer", "ep_success_buffer"])
-    _normalise_zip(folder / POLICY_FILE)
+    save_weights(model.policy, folder)
     meta = {
         "train": config.model_dump(mode="json"),
         "vehicle": dataclasses.asdict(vehicle),
@@ -397,14 +368,25 @@ class PPOController:
 
     Args:
         model_dir: a folder written by :func:`train_ppo`.
+
+    Raises:
+        ImpcError: the folder's config or weights cannot be read (a pickled ``policy.zip``
+            is refused unopened).
     """
 
     def __init__(self, model_dir: Path) -> None:
         model_dir = Path(model_dir)
-        meta = json.loads((model_dir / CONFIG_FILE).read_text(encoding="utf-8"))
-        self.config = PPOTrainConfig.model_validate(meta["train"])
-        self.vehicle = _vehicle_from_json(meta["vehicle"])
-        self.model = PPO.load(model_dir / POLICY_FILE, device="cpu")
+        try:
+            meta = json.loads((model_dir / CONFIG_FILE).read_text(encoding="utf-8"))
+            self.config = PPOTrainConfig.model_validate(meta["train"])
+            self.vehicle = _vehicle_from_json(meta["vehicle"])
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            raise ImpcError(
+                f"bad PPO config ({type(exc).__name__})", model_dir / CONFIG_FILE
+            ) from None
+        self.policy = load_policy(
+            model_dir, self.config.env, self.config.net_arch, self.config.log_std_init
+        )
         self._r0: npt.NDArray[np.float64] | None = None
 
     def reset(self, batch: int) -> None:
@@ -417,7 +399,7 @@ class PPOController:
         x = x_est.detach().to(torch.float64).cpu().numpy()
         if self._r0 is None or self._r0.shape[0] != x.shape[0]:
             self._r0 = x[:, 0:3].copy()
-        action, _ = self.model.predict(observe(x, self._r0, self.config.env), deterministic=True)
+        action, _ = self.policy.predict(observe(x, self._r0, self.config.env), deterministic=True)
         return torch.from_numpy(action_to_wrench(action, self.config.env, self.vehicle))
 
 

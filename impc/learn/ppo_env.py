@@ -202,7 +202,8 @@ def step_cost(state: F64, action: F64, config: PPOEnvConfig) -> F64:
     return cost
 
 
-def _spaces(config: PPOEnvConfig) -> tuple[gym.spaces.Box, gym.spaces.Box]:
+def spaces(config: PPOEnvConfig) -> tuple[gym.spaces.Box, gym.spaces.Box]:
+    """Observation box (±``obs_clip``, 15) and action box ([−1, 1], 4), float32."""
     lim = np.float32(config.obs_clip)
     obs = gym.spaces.Box(-lim, lim, (OBS_SIZE,), np.float32)
     act = gym.spaces.Box(-1.0, 1.0, (ACT_SIZE,), np.float32)
@@ -240,7 +241,7 @@ class HoverVecEnv(VecEnv):
         self.sim_config = sim_config or SimConfig()
         self.render_mode: str | None = None
         self.train_seed, self.next_episode = seed, 0
-        obs_space, act_space = _spaces(config)
+        obs_space, act_space = spaces(config)
         super().__init__(n_envs, obs_space, act_space)
         self._absorbing = absorbing_obs(config)
         self._actions = np.zeros((n_envs, ACT_SIZE))
@@ -372,7 +373,7 @@ class HoverEnv(gym.Env[npt.NDArray[Any], npt.NDArray[Any]]):
         self.config = config or PPOEnvConfig()
         self.vehicle = vehicle or VehicleParams()
         self.sim_config = sim_config or SimConfig()
-        self.observation_space, self.action_space = _spaces(self.config)
+        self.observation_space, self.action_space = spaces(self.config)
         self.train_seed, self.next_episode = seed, 0
         self.sim: Simulator | None = None
 
@@ -418,5 +419,6 @@ __all__ = [
     "action_to_wrench",
     "episode_flight",
     "observe",
+    "spaces",
     "step_cost",
 ]

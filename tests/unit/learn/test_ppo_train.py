@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import torch
 from pydantic import ValidationError
-from stable_baselines3 import PPO
+from safetensors.torch import load_file
 
 from impc.dynamics.vehicle import VehicleParams
 from impc.learn.ppo import (
@@ -67,14 +67,14 @@ def test_short_training_beats_random_and_untrained(
     assert result.eval_policy.mean_final_tilt_deg < before.mean_final_tilt_deg - 10.0
     # The same policy reloaded from disk scores the same.
     ctrl = PPOController(out)
-    again = evaluate(model_policy(ctrl.model), LEARN.env, LEARN.eval_seed, LEARN.eval_episodes)
+    again = evaluate(model_policy(ctrl.policy), LEARN.env, LEARN.eval_seed, LEARN.eval_episodes)
     assert again == result.eval_policy
 
 
 def test_outputs_curve_and_summary(learned: tuple[PPOTrainResult, Path]) -> None:
     result, out = learned
     assert {p.name for p in out.iterdir()} == {
-        "policy.zip",
+        "policy.safetensors",
         "config.json",
         "learning_curve.csv",
         "learning_curve.png",
@@ -108,7 +108,7 @@ def test_outputs_curve_and_summary(learned: tuple[PPOTrainResult, Path]) -> None
 
 
 def _weights(folder: Path) -> dict[str, torch.Tensor]:
-    return dict(PPO.load(folder / "policy.zip", device="cpu").policy.state_dict())
+    return load_file(str(folder / "policy.safetensors"))
 
 
 def test_same_seed_same_weights(tmp_path: Path) -> None:
@@ -122,7 +122,7 @@ def test_same_seed_same_weights(tmp_path: Path) -> None:
     assert not all(torch.equal(wa[k], wc[k]) for k in wa)
     assert a.final_mean_reward == b.final_mean_reward != c.final_mean_reward
     assert a.eval_policy == b.eval_policy
-    for name in ("policy.zip", "config.json", "learning_curve.csv", "summary.json"):
+    for name in ("policy.safetensors", "config.json", "learning_curve.csv", "summary.json"):
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
 
 
