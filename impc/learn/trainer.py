@@ -45,6 +45,7 @@ from impc.dynamics.state import EULER
 from impc.dynamics.vehicle import VehicleParams
 from impc.errors import ImpcError
 from impc.estimation.preintegration import rotation_error
+from impc.learn.checkpoint import StaleCheckpointError, load_checkpoint, run_key, save_checkpoint
 from impc.learn.dataset import StepData
 from impc.learn.denoiser import DenoiserConfig, ImuDenoiser
 from impc.learn.objectives import (
@@ -258,36 +259,6 @@ def batch_loss(
     return loss, batch
 
 
-def save_checkpoint(state: TrainState, path: Path) -> None:
-    """Write a resumable checkpoint (torch.save) to ``path`` atomically."""
-    blob = {
-        "params": state.params.state_dict(),
-        "denoiser": None if state.denoiser is None else state.denoiser.state_dict(),
-        "optimizer": state.optimizer.state_dict(),
-        "scheduler": state.scheduler.state_dict(),
-        "generator": state.generator.get_state(),
-        "iteration": state.iteration,
-        "curves": state.curves,
-    }
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    torch.save(blob, tmp)
-    tmp.replace(path)
-
-
-def load_checkpoint(state: TrainState, path: Path) -> None:
-    """Restore ``state`` in place from :func:`save_checkpoint`'s file."""
-    blob = torch.load(path, weights_only=False)
-    state.params.load_state_dict(blob["params"])
-    if state.denoiser is not None and blob["denoiser"] is not None:
-        state.denoiser.load_state_dict(blob["denoiser"])
-    state.optimizer.load_state_dict(blob["optimizer"])
-    state.scheduler.load_state_dict(blob["scheduler"])
-    state.generator.set_state(blob["generator"])
-    state.iteration = int(blob["iteration"])
-    state.curves = list(blob["curves"])
-
-
 Progress = Callable[[int, int, dict[str, float]], None]
 
 
@@ -321,10 +292,16 @@ def train(
             iteration), or imu_plus without ground truth.
     """
     torch.manual_seed(cfg.seed)
+    key = ""
     if state is None:
         state = make_state(cfg, nominal)
-        if checkpoint is not None and checkpoint.is_file():
-            load_checkpoint(state, checkpoint)
+        if checkpoint is not None:
+            key = run_key(cfg, data, nominal)
+            if checkpoint.is_file():
+                try:
+                    load_checkpoint(state, checkpoint, key=key)
+                except StaleCheckpointError:  # another run's: start afresh, overwrite it
+                    checkpoint.unlink()
     truth = data.true_vehicle()
     mpc = None
     if cfg.objective == "bilevel" and cfg.variant != "imu_plus":
@@ -350,7 +327,7 @@ def train(
         row = {"iteration": float(it + 1), "loss": value} | param_errors(state.params, truth)
         state.curves.append(row)
         if checkpoint is not None and (state.iteration % cfg.checkpoint_every == 0):
-            save_checkpoint(state, checkpoint)
+            save_checkpoint(state, checkpoint, key=key)
         if progress is not None:
             progress(state.iteration, stop, row)
     return state

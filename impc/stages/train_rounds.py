@@ -6,11 +6,13 @@ fly with the simulator settings the logged data had) and ``paths``; writes atomi
 (weights, ``learned_params.json``, ``config.json``, ``curves.csv``/``.png``) plus
 ``rounds.csv``, one row per round: the mass and principal inertia flown and their errors.
 A partial run resumes from ``<models_dir>/.checkpoints/rounds_<variant>.pt`` (written after
-every round). Same config → same bytes.
+every round, the rounds table inside the same file; one of another config is discarded).
+Same config → same bytes.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import shutil
 from collections.abc import Callable
@@ -22,6 +24,7 @@ from safetensors.torch import save_file
 from impc.config import StrictConfig, load_section
 from impc.dynamics.vehicle import VehicleParams
 from impc.io.atomic import atomic_dir
+from impc.learn.checkpoint import StaleCheckpointError, load_checkpoint, save_checkpoint
 from impc.learn.rounds import (
     RoundsConfig,
     believed_vehicle,
@@ -30,13 +33,7 @@ from impc.learn.rounds import (
     rounds_trainer,
     train_rounds,
 )
-from impc.learn.trainer import (
-    TrainerConfig,
-    TrainState,
-    load_checkpoint,
-    make_state,
-    save_checkpoint,
-)
+from impc.learn.trainer import TrainerConfig, TrainState, make_state
 from impc.sim.config import SimConfig
 from impc.sim.scenario import load_scenarios
 from impc.stages.generate import NoiseConfig
@@ -102,16 +99,22 @@ def run(
     sim_cfg = SimConfig(**noise.model_dump())
     name = f"rounds_{tc.variant}"
     ckpt = paths.models_dir / ".checkpoints" / f"{name}.pt"
+    key = hashlib.sha256(json.dumps([cfg.model_dump(mode="json"), noise.model_dump(mode="json"),
+                                     [s.model_dump(mode="json") for s in scenarios]],
+                                    sort_keys=True).encode()).hexdigest()  # fmt: skip
     state, rows, start = make_state(tc, truth), [], 0
+    ckpt.with_suffix(".json").unlink(missing_ok=True)  # the older layout's separate table
     if ckpt.is_file():
-        load_checkpoint(state, ckpt)
-        rows = json.loads(ckpt.with_suffix(".json").read_text(encoding="utf-8"))
-        start = len(rows)
+        try:
+            rows = list(load_checkpoint(state, ckpt, key=key))
+            start = len(rows)
+        except StaleCheckpointError:  # another config's: start afresh
+            state = make_state(tc, truth)
+            ckpt.unlink()
 
     def after_round(r: int, flown: VehicleParams, st: TrainState) -> None:
         rows.append(_vehicle_row(r, flown, truth))
-        save_checkpoint(st, ckpt)
-        ckpt.with_suffix(".json").write_text(json.dumps(rows), encoding="utf-8")
+        save_checkpoint(st, ckpt, key=key, extra=rows)  # table and state: one atomic file
         if progress is not None:
             progress(r + 1, cfg.rounds.rounds, st.curves[-1])
 
@@ -129,8 +132,7 @@ def run(
         (out / "config.json").write_text(snap, encoding="utf-8")
         (out / "rounds.csv").write_text(_csv(rows), encoding="utf-8")
         write_curves(state, out, f"{name} ({tc.objective}, {tc.bilevel_gradient})")
-    for leftover in (ckpt, ckpt.with_suffix(".json")):
-        leftover.unlink(missing_ok=True)
+    ckpt.unlink(missing_ok=True)
     if ckpt.parent.is_dir() and not any(ckpt.parent.iterdir()):
         shutil.rmtree(ckpt.parent)
     return paths.models_dir / name
