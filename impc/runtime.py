@@ -23,7 +23,8 @@ import sys
 #: Environment variable that turns the pins off when set to ``0``.
 OPT_OUT_VAR = "IMPC_PIN_CPU"
 
-#: Threads for torch's intra-op pool, MKL and OpenBLAS (reductions split by this count).
+#: Threads for torch's intra-op pool, MKL, OpenBLAS and polars (reductions split by this
+#: count); two, the core count of the machines the project runs on, so pinning costs nothing.
 PINNED_THREADS = 2
 
 #: What each pin selects (``variable: value``); applied with ``os.environ.setdefault``.
@@ -51,6 +52,8 @@ PINS: dict[str, str] = {
     "OMP_NUM_THREADS": str(PINNED_THREADS),
     "MKL_NUM_THREADS": str(PINNED_THREADS),
     "OPENBLAS_NUM_THREADS": str(PINNED_THREADS),
+    # polars (tables, group-by means): its thread pool splits float aggregations.
+    "POLARS_MAX_THREADS": str(PINNED_THREADS),
 }
 
 #: Libraries that read their pins once, when they are imported (or first used).
