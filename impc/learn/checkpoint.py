@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import json
 import pickle  # only for its exception type: nothing here unpickles objects
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -52,7 +53,7 @@ def save_checkpoint(state: TrainState, path: Path, *, key: str = "", extra: Any 
         state: what to save.
         path: the file (replaced by rename: a kill leaves the previous one or this one).
         key: the run's :func:`run_key` (empty: not checked on load).
-        extra: caller's data saved in the same file (JSON-like), e.g. the rounds table.
+        extra: caller's JSON-serialisable data saved in the same file (the rounds table).
     """
     blob = {
         "params": state.params.state_dict(),
@@ -61,9 +62,11 @@ def save_checkpoint(state: TrainState, path: Path, *, key: str = "", extra: Any 
         "scheduler": state.scheduler.state_dict(),
         "generator": state.generator.get_state(),
         "iteration": state.iteration,
-        "curves": state.curves,
+        # as JSON text: pickle shares repeated objects (the rows' keys) by reference, so the
+        # same rows built afresh or read back from a checkpoint would give other bytes
+        "curves": json.dumps(state.curves),
         "key": key,
-        "extra": extra,
+        "extra": json.dumps(extra),
     }
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp")
@@ -117,8 +120,13 @@ def load_checkpoint(state: TrainState, path: Path, *, key: str | None = None) ->
     state.scheduler.load_state_dict(blob["scheduler"])
     state.generator.set_state(blob["generator"])
     state.iteration = int(blob["iteration"])
-    state.curves = list(blob["curves"])
-    return blob.get("extra")
+    state.curves = list(_json(blob["curves"]))
+    return _json(blob.get("extra"))
+
+
+def _json(value: Any) -> Any:
+    """A JSON-text field (or, from an older checkpoint, the plain object)."""
+    return json.loads(value) if isinstance(value, str) else value
 
 
 __all__ = ["StaleCheckpointError", "load_checkpoint", "run_key", "save_checkpoint"]
