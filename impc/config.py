@@ -27,17 +27,49 @@ class StrictConfig(BaseModel):
 C = TypeVar("C", bound=BaseModel)
 
 
+MAX_CONFIG_BYTES = 4 << 20
+"""Largest config file read (bytes): a config is a few kB; more is not a config."""
+
+
+class _NoAliasLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that refuses anchors and aliases: no config needs them, and an
+    alias bomb (a few lines that expand to billions of nodes) would exhaust whoever walks
+    the result (validation, ``--set`` copies, dumps)."""
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        if self.check_event(yaml.AliasEvent):
+            event: Any = self.peek_event()  # type: ignore[no-untyped-call]
+            raise yaml.composer.ComposerError(
+                None, None, "aliases are not allowed in config files", event.start_mark
+            )
+        return super().compose_node(parent, index)
+
+
 def read_yaml(path: Path) -> dict[str, Any]:
-    """Read a YAML mapping, with one-line errors for a missing, unreadable or non-mapping file."""
+    """Read a YAML mapping, with one-line errors for a missing, unreadable or non-mapping file.
+
+    Refused as well: files over :data:`MAX_CONFIG_BYTES`, text that is not UTF-8, anchors
+    and aliases, nesting deeper than the parser's recursion limit.
+    """
     path = Path(path)
     if not path.is_file():
         raise ConfigError("file not found", path)
+    if path.stat().st_size > MAX_CONFIG_BYTES:
+        raise ConfigError(f"larger than {MAX_CONFIG_BYTES} bytes: not a config file", path)
     try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"not UTF-8 text (byte {exc.start})", path) from None
+    try:
+        data = yaml.load(text, Loader=_NoAliasLoader)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}" if mark is not None else ""
-        raise ConfigError(f"invalid YAML{where}", path) from None
+        problem = getattr(exc, "problem", None) or ""
+        detail = f": {problem}" if "alias" in problem else ""
+        raise ConfigError(f"invalid YAML{where}{detail}", path) from None
+    except RecursionError:
+        raise ConfigError("invalid YAML: nested too deeply", path) from None
     if data is None:
         return {}
     if not isinstance(data, dict):
@@ -86,7 +118,9 @@ def validate(model: type[C], data: dict[str, Any], source: Path, section: str = 
         elif kind == "missing":
             msg = f"missing config key {loc!r}"
         else:
-            msg = f"config key {loc!r}: {err['msg']} (got {err.get('input')!r})"
+            got = repr(err.get("input"))
+            got = got if len(got) <= 80 else f"{got[:77]}..."
+            msg = f"config key {loc!r}: {err['msg']} (got {got})"
         raise ConfigError(msg, source) from None
 
 

@@ -46,7 +46,7 @@ def read_source(src: SourceConfig, path: Path) -> SourceRecord:
     """
     check_kind(path, src.kind)
     if src.kind == "ulog":
-        return read_ulog(path, src.topic_fields())
+        return read_ulog(path, src.topic_fields(), src.strict)
     return read_ros(path, src.topic_fields(), src.stamp, src.odom_twist_frame)
 
 
@@ -128,6 +128,26 @@ def _aux_summary(rec: SourceRecord, lo: int, hi: int, t0: int) -> dict[str, Any]
     return out
 
 
+def _damage_report(damage: list[dict[str, Any]], t0: int) -> dict[str, Any]:
+    """``rec.damage`` for the metadata: times as s from ``t0`` (ns), byte and piece totals."""
+    dropped = []
+    for d in damage:
+        entry = {k: v for k, v in d.items() if k not in ("from_ns", "to_ns")}
+        if "from_ns" in d:
+            entry["from_s"] = None if d["from_ns"] is None else _r((d["from_ns"] - t0) * 1e-9)
+            entry["to_s"] = None if d["to_ns"] is None else _r((d["to_ns"] - t0) * 1e-9)
+        dropped.append(entry)
+    return {
+        "policy": "kept what validates (strict: false)",
+        "pieces_dropped": sum(int(d.get("count", 0)) for d in damage),
+        "bytes_dropped": sum(int(d.get("bytes", 0)) for d in damage),
+        "messages_unusable": sorted(
+            d["message"] for d in damage if d["kind"] == "message_unusable"
+        ),
+        "dropped": dropped,
+    }
+
+
 def build_flight(
     src: SourceConfig, path: Path, rec: SourceRecord, quality: QualityConfig
 ) -> FlightLog:
@@ -159,6 +179,8 @@ def build_flight(
         raw_t = s.t_ns[inside]
         reports[_TOPIC_OF[fld]] = assess(raw_t, t0, quality)
         series[fld] = _cut(s, inside[repair_order(raw_t)])
+    if rec.damage:
+        reports["source_damage"] = _damage_report(rec.damage, t0)
     present = [_TOPIC_OF[f] for f in SERIES_FIELDS if f in series]
     topic_map = {
         src_t: _TOPIC_OF[fld]

@@ -2,26 +2,26 @@
 
 Per topic: message type, count, median rate (Hz), duration (s) and gaps (steps longer than
 2.5 median steps, with the longest). Bag times are receive times (no deserialisation, so
-any message type works); ULog times are each message's ``timestamp``.
+any message type works); ULog times are each message's ``timestamp``, read after the
+pre-scan of :mod:`impc.ingest.ulog_scan` (damaged messages left out).
 """
 
 from __future__ import annotations
 
-import contextlib
-import io
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from pyulog import ULog
 from rich.table import Table
 from rosbags.highlevel import AnyReader
 
 from impc.errors import LogError
+from impc.ingest.bag_check import check_bag
 from impc.ingest.kind import detect_kind
 from impc.ingest.quality import assess
 from impc.ingest.record import I64
 from impc.ingest.sources import QualityConfig
+from impc.ingest.ulog import load_ulog
 
 
 @dataclass(frozen=True)
@@ -62,11 +62,7 @@ def _summary(topic: str, msgtype: str, t_ns: I64) -> TopicSummary:
 
 
 def _ulog(path: Path) -> list[tuple[str, str, I64]]:
-    try:
-        with contextlib.redirect_stdout(io.StringIO()):
-            ulog = ULog(str(path))
-    except Exception as exc:  # third-party parser over untrusted bytes
-        raise LogError(f"not a readable ULog ({type(exc).__name__}: {exc})", path) from None
+    ulog, _, _ = load_ulog(path, None)  # pre-scanned: damaged messages are left out
     return [
         (
             d.name if d.multi_id == 0 else f"{d.name}[{d.multi_id}]",
@@ -74,10 +70,12 @@ def _ulog(path: Path) -> list[tuple[str, str, I64]]:
             np.asarray(d.data["timestamp"], dtype=np.int64) * 1000,
         )
         for d in ulog.data_list
+        if "timestamp" in d.data  # a damaged format may have renamed it
     ]
 
 
 def _bag(path: Path) -> list[tuple[str, str, I64]]:
+    check_bag(path)
     try:
         with AnyReader([path]) as reader:
             times: dict[int, list[int]] = {c.id: [] for c in reader.connections}

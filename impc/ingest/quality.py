@@ -85,26 +85,54 @@ def assess(t_ns: I64, t0_ns: int, cfg: QualityConfig) -> dict[str, Any]:
 
 
 def _rate_changes(st: I64, period: float, t0_ns: int, cfg: QualityConfig) -> dict[str, Any]:
+    """Runs of whole windows whose rate is off nominal; ``st`` (n,) sorted times, ns.
+
+    Only occupied windows are materialised (at most n): a corrupted time far from the rest
+    makes a span of billions of windows, so the empty ones are handled as intervals.
+    """
     w_ns = int(cfg.rate_window_s * 1e9)
     nwin = int((st[-1] - st[0]) // w_ns)
     if nwin < 1:
         return {"count": 0, "runs": []}
     idx = (st - st[0]) // w_ns
-    counts = np.bincount(idx[idx < nwin], minlength=nwin)
-    rate = counts / cfg.rate_window_s
+    win, counts = np.unique(idx[idx < nwin], return_counts=True)
     nominal = 1e9 / period
-    off = np.abs(rate - nominal) > cfg.rate_tolerance * nominal
-    edges = np.flatnonzero(np.diff(np.concatenate(([0], off.astype(np.int8), [0]))))
-    runs = list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
+    off = np.abs(counts / cfg.rate_window_s - nominal) > cfg.rate_tolerance * nominal
+    empty_off = nominal > cfg.rate_tolerance * nominal  # an empty window has rate 0
+    # Intervals [a, b) of windows with one state: each occupied window, then the empty gap.
+    pieces: list[tuple[int, int, bool]] = []
+    for k, (w, o) in enumerate(zip(win.tolist(), off.tolist(), strict=True)):
+        pieces.append((w, w + 1, o))
+        nxt = int(win[k + 1]) if k + 1 < len(win) else nwin
+        if nxt > w + 1:
+            pieces.append((w + 1, nxt, empty_off))
+    runs: list[tuple[int, int]] = []
+    for a, b, o in pieces:
+        if not o:
+            continue
+        if runs and runs[-1][1] == a:
+            runs[-1] = (runs[-1][0], b)
+        else:
+            runs.append((a, b))
     runs.sort(key=lambda r: (-(r[1] - r[0]), r[0]))
     listed = sorted(runs[:_MAX_LISTED])
+    csum = np.concatenate(([0], np.cumsum(counts)))
+
+    def mean_rate(a: int, b: int) -> float:
+        lo, hi = np.searchsorted(win, [a, b])
+        if b - a <= 1 << 20:  # as the dense mean over windows, to the last bit
+            dense = np.zeros(b - a)
+            dense[win[lo:hi] - a] = counts[lo:hi]
+            return float((dense / cfg.rate_window_s).mean())
+        return float(csum[hi] - csum[lo]) / cfg.rate_window_s / (b - a)
+
     return {
         "count": len(runs),
         "runs": [
             {
                 "from_s": _s(st[0] + a * w_ns, t0_ns),
                 "to_s": _s(st[0] + b * w_ns, t0_ns),
-                "rate_hz": round(float(rate[a:b].mean()), 3),
+                "rate_hz": round(mean_rate(a, b), 3),
             }
             for a, b in listed
         ],

@@ -64,6 +64,10 @@ class SourceRecord:
     """Source-specific, YAML-able facts (time alignment, control scaling, missing fields)."""
     logger_dropouts: list[dict[str, float]] = field(default_factory=list)
     """Dropouts the source's logger itself recorded: ``{"at_ns", "duration_s"}``."""
+    damage: list[dict[str, Any]] = field(default_factory=list)
+    """What the adapter dropped from a damaged source, YAML-able: ``kind``, what it names
+    (``msg_id``, ``message``), ``count``, ``bytes``, and ``from_ns`` / ``to_ns`` where known
+    (see :func:`impc.ingest.ulog_scan.summarise`). Empty for a sound source."""
 
 
 def file_sha256(path: Path) -> str:

@@ -35,6 +35,7 @@ from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
 from impc.errors import LogError
+from impc.ingest.bag_check import check_bag
 from impc.ingest.record import F64, I64, Series, SourceRecord, check_finite
 from impc.io import schema
 from impc.io.flight import ImuSeries, PoseSeries, StateSeries, WrenchSeries
@@ -162,6 +163,7 @@ def read_ros(
             non-finite samples.
     """
     store = get_typestore(Stores.ROS2_HUMBLE)
+    check_bag(path)
     try:
         with AnyReader([path], default_typestore=store) as reader:
             return _read_open(reader, path, topic_fields, stamp, odom_twist_frame)

@@ -78,6 +78,15 @@ class SourceConfig(StrictConfig):
         "child", description="bags: frame of Odometry twist.linear (REP 105: child)"
     )
     segment: SegmentConfig = Field(default_factory=SegmentConfig)
+    strict: bool = Field(
+        False,
+        description=(
+            "refuse a damaged source with a one-line error; false: keep what validates "
+            "(ULog: damaged messages and unusable non-IMU messages dropped) and list what was "
+            "dropped (message ids, byte offsets, time ranges, counts) under "
+            "quality.source_damage in the flight metadata"
+        ),
+    )
 
     @field_validator("topics")
     @classmethod

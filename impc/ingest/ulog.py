@@ -26,15 +26,18 @@ from __future__ import annotations
 
 import contextlib
 import io
+from collections.abc import Callable
+from functools import partial
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 from pyulog import ULog
 
 from impc.errors import LogError
 from impc.ingest.frames import quat_ned_frd_to_enu_flu, vec_frd_to_flu, vec_ned_to_enu
-from impc.ingest.record import F64, I64, SourceRecord, StepFlag, check_finite
+from impc.ingest.record import F64, I64, Series, SourceRecord, StepFlag, check_finite
+from impc.ingest.ulog_scan import HEADER_MAGIC, scan_ulog, summarise
 from impc.io.flight import ImuSeries, StateSeries, WrenchSeries
 
 #: Primary ULog message -> FlightLog field, the map a PX4 user expects by default.
@@ -64,19 +67,7 @@ _CONTEXT = ("vehicle_status", "vehicle_land_detected", "actuator_motors", "batte
 _BATTERY_FIELDS = ("voltage_v", "current_a", "discharged_mah", "remaining")
 _REL_INVALID = 2147483647  # PX4 RELATIVE_TIMESTAMP_INVALID
 _ARMED = 2  # vehicle_status.arming_state ARMED, old and new PX4
-
-
-class _CutDetector(io.BytesIO):
-    """In-memory file that notices a read cut short by the end of the data (a truncated log)."""
-
-    cut = False
-
-    def read(self, size: int | None = -1, /) -> bytes:
-        data = super().read(size)
-        if size is not None and size >= 0 and len(data) != size:
-            # A clean end is pyulog's 3-byte header read finding nothing at all.
-            self.cut = not (size == 3 and not data)
-        return data
+T = TypeVar("T")
 
 
 def _us_to_ns(t_us: Any) -> I64:
@@ -101,35 +92,53 @@ def _interp(t_ns: I64, src_t_ns: I64, values: F64) -> F64:
     return np.stack([np.interp(x, st.astype(np.float64), v[:, j]) for j in range(v.shape[1])], -1)
 
 
-def load_ulog(path: Path, wanted: list[str]) -> tuple[ULog, dict[str, dict[str, Any]]]:
-    """Parse ``path`` with pyulog, keeping ``wanted`` messages (instance 0).
+def load_ulog(
+    path: Path, wanted: list[str] | None, strict: bool = False
+) -> tuple[ULog, dict[str, dict[str, Any]], list[dict[str, Any]]]:
+    """Pre-scan ``path`` (:mod:`impc.ingest.ulog_scan`), then parse what is sound with pyulog.
 
     Args:
         path: The ``.ulg`` file.
-        wanted: ULog message names to load.
+        wanted: ULog message names to load (instance 0); None: every message.
+        strict: Refuse a damaged file instead of dropping its damaged messages.
 
     Returns:
-        The ULog object and message name -> field name -> numpy column.
+        The ULog object, message name -> field name -> numpy column, and the dropped pieces
+        (:func:`~impc.ingest.ulog_scan.summarise`; empty for a sound file).
 
     Raises:
-        LogError: Not a ULog, truncated mid-message, or corruption pyulog detected.
+        LogError: Not a ULog; damaged and ``strict``; or pyulog fails on the sound part.
     """
-    blob = _CutDetector(path.read_bytes())
+    raw = path.read_bytes()
+    if len(raw) < 16 or not raw.startswith(HEADER_MAGIC):
+        raise LogError("not a ULog (bad file header)", path)
+    scan = scan_ulog(raw)
+    damage = summarise(scan)
+    if damage and strict:
+        if [d["kind"] for d in damage] == ["truncated_tail"]:
+            raise LogError("truncated ULog: the last message is cut off", path)
+        first = damage[0]
+        raise LogError(
+            f"damaged ULog (strict): {len(scan.damage)} damaged pieces, "
+            f"{sum(d['bytes'] for d in damage)} bytes; first: {first['kind']} "
+            f"at byte {first['first_offset']}",
+            path,
+        )
     try:
         with contextlib.redirect_stdout(io.StringIO()):  # pyulog prints its warnings
-            ulog = ULog(blob, wanted)
+            ulog = ULog(io.BytesIO(scan.clean(raw)), wanted)
     except Exception as exc:  # third-party parser over untrusted bytes
         raise LogError(f"not a readable ULog ({type(exc).__name__}: {exc})", path) from None
-    if blob.cut:
-        raise LogError("truncated ULog: the last message is cut off", path)
-    if ulog.file_corruption:
+    if ulog.file_corruption:  # the pre-scan should have removed every such message
         raise LogError("corrupt ULog: pyulog detected damaged messages", path)
     msgs = {d.name: d.data for d in ulog.data_list if d.multi_id == 0}
-    return ulog, msgs
+    return ulog, msgs, damage
 
 
-def _imu(msgs: dict[str, dict[str, Any]], path: Path, notes: dict[str, Any]) -> ImuSeries:
-    d = msgs["sensor_combined"]
+def _imu(
+    msgs: dict[str, dict[str, Any]], topic: str, path: Path, notes: dict[str, Any]
+) -> tuple[ImuSeries, list[str]]:
+    d = msgs[topic]
     t = _us_to_ns(d["timestamp"])
     gyro = _vec(d, "gyro_rad")
     accel = _vec(d, "accelerometer_m_s2")
@@ -146,7 +155,8 @@ def _imu(msgs: dict[str, dict[str, Any]], path: Path, notes: dict[str, Any]) -> 
         how = "accel linearly interpolated onto gyro timestamps"
     notes["imu_time_alignment"] = how
     notes["imu_accel_offset_max_us"] = int(np.abs(rel[valid]).max())
-    return ImuSeries(t_ns=t, gyro_rad_s=vec_frd_to_flu(gyro), accel_m_s2=vec_frd_to_flu(accel))
+    imu = ImuSeries(t_ns=t, gyro_rad_s=vec_frd_to_flu(gyro), accel_m_s2=vec_frd_to_flu(accel))
+    return imu, [topic]
 
 
 def _state(
@@ -228,28 +238,46 @@ def _control(
     ), used
 
 
-def _context(msgs: dict[str, dict[str, Any]], rec: SourceRecord) -> None:
-    status = msgs.get("vehicle_status")
-    if status is not None:
-        t = _us_to_ns(status["timestamp"])
-        rec.flags["armed"] = StepFlag(t, np.asarray(status["arming_state"]) == _ARMED)
-        rec.aux["vehicle_status"] = (t, {"nav_state": _cols(status, ("nav_state",))[:, 0]})
-    land = msgs.get("vehicle_land_detected")
-    if land is not None:
-        t = _us_to_ns(land["timestamp"])
-        rec.flags["in_air"] = StepFlag(t, np.asarray(land["landed"]) == 0)
-    motors = msgs.get("actuator_motors")
-    if motors is not None:
-        cols = {k: np.asarray(v, dtype=np.float64) for k, v in motors.items() if "control[" in k}
+def _context(msgs: dict[str, dict[str, Any]], topic: str, rec: SourceRecord) -> bool:
+    """Add the flag or auxiliary series of context message ``topic`` to ``rec``."""
+    d = msgs[topic]
+    t = _us_to_ns(d["timestamp"])
+    if topic == "vehicle_status":
+        armed = np.asarray(d["arming_state"]) == _ARMED
+        nav = _cols(d, ("nav_state",))[:, 0]
+        rec.flags["armed"] = StepFlag(t, armed)
+        rec.aux["vehicle_status"] = (t, {"nav_state": nav})
+    elif topic == "vehicle_land_detected":
+        rec.flags["in_air"] = StepFlag(t, np.asarray(d["landed"]) == 0)
+    elif topic == "actuator_motors":
+        cols = {k: np.asarray(v, dtype=np.float64) for k, v in d.items() if "control[" in k}
         used = {k: v for k, v in cols.items() if np.isfinite(v).any()}  # NaN = motor unused
-        rec.aux["actuator_motors"] = (_us_to_ns(motors["timestamp"]), used)
-    battery = msgs.get("battery_status")
-    if battery is not None:
-        fields = {k: np.asarray(battery[k], dtype=np.float64) for k in _BATTERY_FIELDS}
-        rec.aux["battery_status"] = (_us_to_ns(battery["timestamp"]), fields)
+        rec.aux["actuator_motors"] = (t, used)
+    else:
+        fields = {k: np.asarray(d[k], dtype=np.float64) for k in _BATTERY_FIELDS}
+        rec.aux["battery_status"] = (t, fields)
+    return True
 
 
-def read_ulog(path: Path, topic_fields: dict[str, str] | None) -> SourceRecord:
+def _guarded(
+    build: Callable[[], T], topic: str, rec: SourceRecord, path: Path, strict: bool, need: bool
+) -> T | None:
+    """``build()``, or None when message ``topic``'s fields are unusable (missing, or of the
+    wrong type: a damaged format definition). That refuses the log if the message is
+    needed (``need``: the IMU) or ``strict``; otherwise the drop goes to ``rec.damage``."""
+    try:
+        return build()
+    except (KeyError, ValueError, TypeError, IndexError) as exc:
+        why = f"fields missing or of the wrong type ({type(exc).__name__}: {exc})"
+        if need or strict:
+            raise LogError(f"ULog message {topic}: {why}", path) from None
+        rec.damage.append({"kind": "message_unusable", "message": topic, "reason": why})
+        return None
+
+
+def read_ulog(
+    path: Path, topic_fields: dict[str, str] | None, strict: bool = False
+) -> SourceRecord:
     """Read a PX4 ULog into a :class:`SourceRecord` in ENU/FLU.
 
     Args:
@@ -257,19 +285,22 @@ def read_ulog(path: Path, topic_fields: dict[str, str] | None) -> SourceRecord:
         topic_fields: Primary ULog message -> FlightLog field. ``None`` uses
             :data:`DEFAULT_ULOG_MAP` and skips what the log lacks; an explicit map requires
             every listed message to be present.
+        strict: Refuse a damaged log; otherwise damaged messages (and messages whose
+            fields are unusable, the IMU excepted) are dropped and listed in
+            ``rec.damage``.
 
     Returns:
         The record; ``series["imu"]`` is always present.
 
     Raises:
-        LogError: Unreadable, truncated or corrupt file, a listed message missing, no IMU,
+        LogError: Unreadable file, damaged and ``strict``, a listed message missing, no IMU,
             non-finite samples.
     """
     explicit = topic_fields is not None
     fmap = dict(DEFAULT_ULOG_MAP if topic_fields is None else topic_fields)
     wanted = sorted({*fmap, *(c for p in fmap for c in _COMPANIONS.get(p, ()))})
     wanted += ["vehicle_torque_setpoint", *_CONTEXT]
-    ulog, msgs = load_ulog(path, wanted)
+    ulog, msgs, damage = load_ulog(path, wanted, strict)
     if explicit and (absent := sorted(set(fmap) - set(msgs))):
         raise LogError(f"topic map names ULog messages not in the log: {absent}", path)
     fmap = {k: v for k, v in fmap.items() if k in msgs}
@@ -278,19 +309,21 @@ def read_ulog(path: Path, topic_fields: dict[str, str] | None) -> SourceRecord:
     if "imu" not in fmap.values():
         raise LogError("no IMU data: message sensor_combined is missing", path)
     notes: dict[str, Any] = {"frames": "PX4 NED/FRD converted to ENU/FLU at ingest"}
-    rec = SourceRecord(series={}, source_topics={}, notes=notes)
+    rec = SourceRecord(series={}, source_topics={}, notes=notes, damage=damage)
     for topic, fld in fmap.items():
         if fld in rec.series:
             raise LogError(
                 f"two ULog messages map to {fld}: {rec.source_topics[fld]}, {topic}", path
             )
-        if fld == "imu":
-            rec.series[fld], rec.source_topics[fld] = _imu(msgs, path, notes), [topic]
-        elif fld == "control":
-            rec.series[fld], rec.source_topics[fld] = _control(msgs, topic, path, notes)
-        else:
-            rec.series[fld], rec.source_topics[fld] = _state(msgs, topic, path, notes)
-    _context(msgs, rec)
+        builder: Callable[..., tuple[Series, list[str]]]
+        builder = {"imu": _imu, "control": _control}.get(fld, _state)
+        build: Callable[[], tuple[Series, list[str]]] = partial(builder, msgs, topic, path, notes)
+        got = _guarded(build, topic, rec, path, strict, need=fld == "imu")
+        if got is not None:
+            rec.series[fld], rec.source_topics[fld] = got
+    for topic in _CONTEXT:
+        if topic in msgs:
+            _guarded(partial(_context, msgs, topic, rec), topic, rec, path, strict, False)
     rec.logger_dropouts = [
         {"at_ns": int(d.timestamp) * 1000, "duration_s": float(d.duration) / 1000.0}
         for d in ulog.dropouts

@@ -70,7 +70,7 @@ class FlightMetadata:
         """
         try:
             raw = _load_yaml(text)
-        except yaml.YAMLError:
+        except (yaml.YAMLError, RecursionError):
             raise LogError("flight metadata is not valid YAML", where) from None
         if not isinstance(raw, dict):
             raise LogError("flight metadata is not a mapping", where)
@@ -126,7 +126,7 @@ def _open_bag(path: Path) -> _Bag:
         raise LogError(f"not a rosbag2 flight: {ROSBAG2_METADATA_FILE} missing", folder)
     try:
         doc = _load_yaml(meta_path.read_text("utf-8"))
-    except (yaml.YAMLError, UnicodeDecodeError):
+    except (yaml.YAMLError, UnicodeDecodeError, RecursionError):
         raise LogError("not valid YAML", meta_path) from None
     info = doc.get("rosbag2_bagfile_information") if isinstance(doc, dict) else None
     if not isinstance(info, dict):

@@ -28,6 +28,10 @@ class IngestConfig(StrictConfig):
         default_factory=list, description="names of the sources to ingest; empty: all"
     )
     quality: QualityConfig = Field(default_factory=QualityConfig)
+    strict: bool = Field(
+        False,
+        description="refuse every damaged source (as if each had strict: true in sources.yaml)",
+    )
 
 
 class IngestPaths(BaseModel):
@@ -99,6 +103,8 @@ def run(config: IngestConfig, paths: IngestPaths, root: Path) -> list[Path]:
             f"ingest.only names unknown sources {unknown}; known: {names}", sources_path
         )
     chosen = [s for s in listed if not config.only or s.name in config.only]
+    if config.strict:
+        chosen = [s.model_copy(update={"strict": True}) for s in chosen]
     return ingest_all(chosen, root, _resolve(root, paths.real_dir), config.quality)
 
 
@@ -109,6 +115,7 @@ def ingest_file(
     topics: dict[str, str] | None = None,
     select: Selection = "all",
     quality: QualityConfig | None = None,
+    strict: bool = False,
 ) -> Path:
     """Ingest one file outside ``sources.yaml`` (``impc-pipeline ingest FILE --kind K``).
 
@@ -119,6 +126,7 @@ def ingest_file(
         topics: Source topic -> schema topic; None: the kind's defaults.
         select: Segment selection.
         quality: Thresholds; None: defaults.
+        strict: Refuse a damaged log instead of keeping what validates.
 
     Returns:
         ``out``.
@@ -130,6 +138,7 @@ def ingest_file(
         "kind": kind,
         "topics": topics,
         "segment": {"select": select},
+        "strict": strict,
     }
     src = validate(SourceConfig, data, file)
     flight = ingest_source(src, file, quality or QualityConfig())

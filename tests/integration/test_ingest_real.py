@@ -121,15 +121,24 @@ def test_config_loads(tmp_path: Path) -> None:
 
 
 def test_truncated_ulog_cli(tmp_path: Path) -> None:
+    """A cut-off ULog: by default the sound part is ingested and the cut is reported to the
+    byte; ``strict`` refuses with the one-line error the old policy gave."""
     raw = (REAL / "px4_sitl_mission_groundtruth.ulg").read_bytes()
     cut = tmp_path / "cut.ulg"
     cut.write_bytes(raw[: len(raw) // 2 + 7])
-    res = CliRunner().invoke(
-        app, ["ingest", str(cut), "--kind", "ulog", "--out", str(tmp_path / "o")]
-    )
-    assert res.exit_code == 1
-    assert res.stderr.strip() == f"error: {cut}: truncated ULog: the last message is cut off"
-    assert not (tmp_path / "o").exists()
+    out = tmp_path / "o"
+    res = CliRunner().invoke(app, ["ingest", str(cut), "--kind", "ulog", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    damage = read_flight(out).metadata["quality"]["source_damage"]
+    (tail,) = damage["dropped"]
+    assert tail["kind"] == "truncated_tail"
+    assert tail["first_offset"] + tail["bytes"] == len(raw) // 2 + 7  # up to the cut
+    assert 0 < tail["bytes"] < 65536 + 3  # one partial message at most
+    strict_out = tmp_path / "s"
+    with pytest.raises(LogError) as err:
+        ingest_file(cut, "ulog", strict_out, strict=True)
+    assert str(err.value) == f"{cut}: truncated ULog: the last message is cut off"
+    assert not strict_out.exists()
 
 
 @settings(

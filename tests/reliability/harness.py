@@ -1,0 +1,448 @@
+"""Corruption harness: damaged copies of real and synthetic inputs through the CLI's readers.
+
+Every input runs in a worker subprocess under ``RLIMIT_AS`` (2 GiB address space) and a
+per-input timeout, calling the functions the CLI calls:
+
+========== ==================================================================================
+reader     calls
+========== ==================================================================================
+ulog       ``ingest_file(kind="ulog")`` (pre-scan, pyulog, adapter, writer) + ``inspect_log``
+ros1       ``ingest_file(kind="ros1")`` (rosbags) + ``inspect_log``
+ros2_db3   ``ingest_file(kind="ros2")`` on a rosbag2 sqlite3 folder + ``inspect_log``
+ros2_mcap  ``ingest_file(kind="ros2")`` on a rosbag2 MCAP folder + ``inspect_log``
+flight     ``read_flight`` + ``read_flight_data`` + ``inspect_log`` on one of our flights
+params     every stage's ``load_config`` on a ``params.yaml``
+sources    ``load_sources`` on a ``sources.yaml``
+========== ==================================================================================
+
+Outcome of an input: ``parsed``, ``error`` (one-line :class:`~impc.errors.ImpcError`),
+``traceback`` (any other exception, or a multi-line error: a bug), ``hang`` (past the
+timeout: a bug), ``memory`` (``MemoryError`` under the cap: a bug) or ``crash`` (the worker
+died: a bug). Corruption kinds: ``truncate``, ``flip`` (1-8 bytes), ``zero`` / ``duplicate``
+/ ``delete`` (a block of 1-4096 bytes), ``length`` (a length field of the format set to a
+random or extreme value) and, for YAML, ``hostile`` (alias bombs, deep nesting).
+
+Run: ``PYTHONPATH=$PWD python tests/reliability/harness.py --per-base 300`` prints the
+counts per reader and per kind (the table in ``docs/RELIABILITY.md``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import random
+import shutil
+import struct
+import subprocess
+import sys
+import tempfile
+import time
+import traceback
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+REPO = Path(__file__).resolve().parents[2]
+SAMPLES = REPO / "datasets" / "samples"
+MEMORY_CAP_BYTES = 2 << 30
+KINDS = ("truncate", "flip", "zero", "duplicate", "delete", "length")
+BUGS = ("traceback", "hang", "memory", "crash")
+ULOG_CROP_BYTES = 60_000  # of the data section, after the definitions
+
+
+# --- base inputs -------------------------------------------------------------------------
+
+
+def _crop_ulog(raw: bytes, data_bytes: int) -> bytes:
+    """The header, definitions and the first ``data_bytes`` of the data section (whole msgs)."""
+    pos, first_a = 16, None
+    while pos + 3 <= len(raw):
+        size, typ = struct.unpack_from("<HB", raw, pos)
+        if typ == ord("A") and first_a is None:
+            first_a = pos
+        if first_a is not None and pos - first_a > data_bytes:
+            break
+        pos += 3 + size
+    return raw[:pos]
+
+
+def _write_bags(root: Path) -> dict[str, Path]:
+    """Small IMU (200 Hz, 1 s) + odometry (50 Hz) bags: ROS 1, rosbag2 sqlite3 and MCAP."""
+    import numpy as np
+    from rosbags.rosbag1 import Writer as Writer1
+    from rosbags.rosbag2 import StoragePlugin
+    from rosbags.rosbag2 import Writer as Writer2
+    from rosbags.typesys import Stores, get_typestore
+
+    out = {}
+    for name in ("ros1", "ros2_db3", "ros2_mcap"):
+        ros1 = name == "ros1"
+        ts = get_typestore(Stores.ROS1_NOETIC if ros1 else Stores.ROS2_HUMBLE)
+        T = ts.types
+        path = root / ("base.bag" if ros1 else name)
+        writer: Any
+        if ros1:
+            writer, ser = Writer1(path), ts.serialize_ros1
+        else:
+            plugin = StoragePlugin.MCAP if name == "ros2_mcap" else StoragePlugin.SQLITE3
+            writer, ser = Writer2(path, version=8, storage_plugin=plugin), ts.serialize_cdr
+        H = T["std_msgs/msg/Header"]
+        V3, Q = T["geometry_msgs/msg/Vector3"], T["geometry_msgs/msg/Quaternion"]
+
+        def head(t: int, frame: str, i: int, H: Any = H, T: Any = T, ros1: bool = ros1) -> Any:
+            stamp = T["builtin_interfaces/msg/Time"](sec=t // 10**9, nanosec=t % 10**9)
+            return H(stamp=stamp, frame_id=frame, **({"seq": i} if ros1 else {}))
+
+        with writer:
+            ci = writer.add_connection("/imu", "sensor_msgs/msg/Imu", typestore=ts)
+            co = writer.add_connection("/odom", "nav_msgs/msg/Odometry", typestore=ts)
+            t0 = 1_700_000_000 * 10**9
+            for i in range(200):
+                t = t0 + i * 5_000_000
+                imu = T["sensor_msgs/msg/Imu"](
+                    header=head(t, "imu", i),
+                    orientation=Q(x=0.0, y=0.0, z=0.0, w=1.0),
+                    orientation_covariance=np.zeros(9),
+                    angular_velocity=V3(x=0.01 * i, y=0.0, z=0.1),
+                    angular_velocity_covariance=np.zeros(9),
+                    linear_acceleration=V3(x=0.0, y=0.0, z=9.81),
+                    linear_acceleration_covariance=np.zeros(9),
+                )
+                writer.write(ci, t, ser(imu, ci.msgtype))
+                if i % 4 == 0:
+                    pose = T["geometry_msgs/msg/Pose"](
+                        position=T["geometry_msgs/msg/Point"](x=0.01 * i, y=0.0, z=1.0),
+                        orientation=Q(x=0.0, y=0.0, z=0.0, w=1.0),
+                    )
+                    twist = T["geometry_msgs/msg/Twist"](
+                        linear=V3(x=1.0, y=0.0, z=0.0), angular=V3(x=0.0, y=0.0, z=0.0)
+                    )
+                    odom = T["nav_msgs/msg/Odometry"](
+                        header=head(t + 1000, "odom", i),
+                        child_frame_id="base",
+                        pose=T["geometry_msgs/msg/PoseWithCovariance"](
+                            pose=pose, covariance=np.zeros(36)
+                        ),
+                        twist=T["geometry_msgs/msg/TwistWithCovariance"](
+                            twist=twist, covariance=np.zeros(36)
+                        ),
+                    )
+                    writer.write(co, t + 1000, ser(odom, co.msgtype))
+        out[name] = path
+    return out
+
+
+def build_bases(root: Path) -> list[tuple[str, str, Path]]:
+    """Sound inputs for every reader: ``(reader, name, path)``; folders for rosbag2 / flights."""
+    from impc.stages.ingest import ingest_file
+
+    bases: list[tuple[str, str, Path]] = []
+    for f in sorted(SAMPLES.glob("*.ulg")):
+        p = root / f"{f.stem}.crop.ulg"
+        p.write_bytes(_crop_ulog(f.read_bytes(), ULOG_CROP_BYTES))
+        bases.append(("ulog", p.name, p))
+    bags = _write_bags(root)
+    bases += [(name, path.name, path) for name, path in bags.items()]
+    flight = ingest_file(bases[0][2], "ulog", root / "flight")
+    bases.append(("flight", "flight(px4 crop)", flight))
+    for name in ("params.yaml", "sources.yaml"):
+        p = root / name
+        shutil.copy(REPO / "pipeline" / name, p)
+        bases.append((name.split(".")[0], name, p))
+    return bases
+
+
+# --- corruption ---------------------------------------------------------------------------
+
+
+def _length_fields(reader: str, raw: bytes, rng: random.Random) -> list[tuple[int, str]]:
+    """Offsets and struct formats of the format's length fields in ``raw``."""
+    out: list[tuple[int, str]] = []
+    if reader == "ulog":
+        pos = 16
+        while pos + 3 <= len(raw):
+            out.append((pos, "<H"))
+            pos += 3 + struct.unpack_from("<H", raw, pos)[0]
+    elif raw.startswith(b"\x89MCAP0\r\n"):
+        pos = 8
+        while pos + 9 <= len(raw) - 8:
+            out.append((pos + 1, "<Q"))
+            pos += 9 + struct.unpack_from("<Q", raw, pos + 1)[0]
+    elif raw.startswith(b"#ROSBAG V2.0\n"):
+        pos = 13
+        while pos + 4 <= len(raw):
+            hlen = struct.unpack_from("<I", raw, pos)[0]
+            if pos + 8 + hlen > len(raw):
+                break
+            dlen = struct.unpack_from("<I", raw, pos + 4 + hlen)[0]
+            out += [(pos, "<I"), (pos + 4 + hlen, "<I")]
+            pos += 8 + hlen + dlen
+    return out or [(rng.randrange(max(1, len(raw) - 8)), "<I")]  # sqlite, YAML: any word
+
+
+def corrupt(reader: str, raw: bytes, kind: str, rng: random.Random) -> bytes:
+    """A damaged copy of ``raw`` (the bytes of one file of a ``reader`` input)."""
+    n = len(raw)
+    if n == 0:
+        return b"\x00"
+    at = rng.randrange(n)
+    size = min(n - at, rng.randint(1, 4096))
+    if kind == "truncate":
+        return raw[: rng.randrange(n)]
+    if kind == "flip":
+        out = bytearray(raw)
+        for _ in range(rng.randint(1, 8)):
+            out[rng.randrange(n)] = rng.randrange(256)
+        return bytes(out)
+    if kind == "zero":
+        return raw[:at] + bytes(size) + raw[at + size :]
+    if kind == "duplicate":
+        return raw[: at + size] + raw[at : at + size] + raw[at + size :]
+    if kind == "delete":
+        return raw[:at] + raw[at + size :]
+    if kind == "hostile":
+        return _hostile(raw, rng)
+    fields = _length_fields(reader, raw, rng)
+    off, fmt = fields[rng.randrange(len(fields))]
+    width = struct.calcsize(fmt)
+    if off + width > n:
+        return raw
+    top = (1 << (8 * width)) - 1
+    old = struct.unpack_from(fmt, raw, off)[0]
+    value = rng.choice([0, top, top // 2, rng.randrange(top), max(0, old + rng.randint(-9, 9))])
+    out = bytearray(raw)
+    struct.pack_into(fmt, out, off, value)
+    return bytes(out)
+
+
+def _hostile(raw: bytes, rng: random.Random) -> bytes:
+    choice = rng.randrange(4)
+    if choice == 0:  # billion laughs
+        lines = ['a0: &a0 ["x", "x", "x", "x", "x", "x", "x", "x", "x", "x"]']
+        lines += [f"a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * 10)}]" for i in range(1, 9)]
+        return ("\n".join(lines) + "\ningest: *a8\nsources: *a8\n").encode()
+    if choice == 1:  # deep nesting
+        depth = rng.choice([500, 5_000, 50_000])
+        return b"ingest: " + b"[" * depth + b"]" * depth + b"\n"
+    if choice == 2:  # a big but flat file
+        return raw + b"\n# " + b"x" * rng.choice([10**5, 10**7]) + b"\n"
+    return raw.replace(b": ", b": !!python/object/apply:os.system ['true'] ", 1)
+
+
+# --- worker ---------------------------------------------------------------------------------
+
+
+def _calls(reader: str, path: Path, scratch: Path) -> None:
+    from impc.ingest.inspect import inspect_log
+    from impc.io.reader import read_flight, read_flight_data
+
+    if reader in ("ulog", "ros1", "ros2_db3", "ros2_mcap"):
+        from impc.stages.ingest import ingest_file
+
+        kind = "ros2" if reader.startswith("ros2") else reader
+        out = scratch / "out"
+        shutil.rmtree(out, ignore_errors=True)
+        first: BaseException | None = None
+        try:
+            ingest_file(path, kind, out)
+        except Exception as exc:
+            first = exc
+        shutil.rmtree(out, ignore_errors=True)
+        inspect_log(path)
+        if first is not None:
+            raise first
+    elif reader == "flight":
+        read_flight(path)
+        read_flight_data(path)
+        inspect_log(path)
+    elif reader == "params":
+        import importlib
+
+        for stage in ("evaluate", "generate", "ingest", "train", "train_real", "train_rounds"):
+            importlib.import_module(f"impc.stages.{stage}").load_config(path)
+    else:
+        from impc.stages.ingest import load_sources
+
+        load_sources(path)
+
+
+def _classify(exc: BaseException) -> tuple[str, str]:
+    from impc.errors import ImpcError
+
+    text = str(exc)
+    if isinstance(exc, MemoryError) or "MemoryError" in text:
+        return "memory", f"{type(exc).__name__}: {text}"[:300]
+    if isinstance(exc, ImpcError):
+        return ("error" if "\n" not in text else "traceback"), text[:300]
+    frame = traceback.extract_tb(exc.__traceback__)[-1]
+    where = f"{Path(frame.filename).name}:{frame.lineno}"
+    return "traceback", f"{type(exc).__name__}: {text[:200]} at {where}"
+
+
+def worker() -> None:
+    """Read ``{"reader", "path"}`` lines on stdin, answer ``{"outcome", "detail"}`` lines."""
+    import resource
+
+    resource.setrlimit(resource.RLIMIT_AS, (MEMORY_CAP_BYTES, MEMORY_CAP_BYTES))
+    channel = os.fdopen(os.dup(1), "w", buffering=1)
+    os.dup2(2, 1)  # anything the readers print goes to stderr, not into the protocol
+    scratch = Path(tempfile.mkdtemp(prefix="impc-worker-"))
+    for line in sys.stdin:
+        task = json.loads(line)
+        try:
+            _calls(task["reader"], Path(task["path"]), scratch)
+            outcome, detail = "parsed", ""
+        except BaseException as exc:
+            outcome, detail = _classify(exc)
+        channel.write(json.dumps({"outcome": outcome, "detail": detail}) + "\n")
+
+
+class Pool:
+    """One worker subprocess, restarted after a hang or a crash."""
+
+    def __init__(self, timeout_s: float) -> None:
+        self.timeout_s = timeout_s
+        self.proc: subprocess.Popen[str] | None = None
+
+    def _start(self) -> subprocess.Popen[str]:
+        env = dict(os.environ, PYTHONPATH=str(REPO))
+        return subprocess.Popen(
+            [sys.executable, __file__, "--worker"],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            text=True,
+            env=env,
+        )
+
+    def run(self, reader: str, path: Path) -> tuple[str, str]:
+        """Outcome and detail of one input."""
+        import selectors
+
+        if self.proc is None or self.proc.poll() is not None:
+            self.proc = self._start()
+        proc = self.proc
+        assert proc.stdin is not None
+        assert proc.stdout is not None
+        proc.stdin.write(json.dumps({"reader": reader, "path": str(path)}) + "\n")
+        proc.stdin.flush()
+        sel = selectors.DefaultSelector()
+        sel.register(proc.stdout, selectors.EVENT_READ)
+        ready = sel.select(self.timeout_s)
+        sel.close()
+        if not ready:
+            self.close()
+            return "hang", f"no answer in {self.timeout_s} s"
+        line = proc.stdout.readline()
+        if not line:
+            code = proc.wait()
+            self.proc = None
+            return "crash", f"worker exited with {code}"
+        answer = json.loads(line)
+        return answer["outcome"], answer["detail"]
+
+    def close(self) -> None:
+        """Stop the worker (by its own pid)."""
+        if self.proc is not None:
+            self.proc.kill()
+            self.proc.wait()
+            self.proc = None
+
+
+# --- driver ---------------------------------------------------------------------------------
+
+
+def _data_file(reader: str, path: Path, rng: random.Random) -> Path:
+    """The file of a (copied) input to damage: the data file mostly, metadata.yaml sometimes."""
+    if path.is_file():
+        return path
+    files = sorted(p for p in path.iterdir() if p.is_file())
+    meta = [p for p in files if p.name == "metadata.yaml"]
+    data = [p for p in files if p.name != "metadata.yaml"]
+    return meta[0] if meta and rng.random() < 0.2 else data[0]
+
+
+def run(per_base: int, seed: int = 0, timeout_s: float = 30.0) -> dict[str, Any]:
+    """Corrupt every base input ``per_base`` times (kinds in turn) and tally the outcomes."""
+    rng = random.Random(seed)
+    tally: Counter[tuple[str, str, str]] = Counter()
+    bugs: list[dict[str, str]] = []
+    pool = Pool(timeout_s)
+    t_start = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="impc-harness-") as tmp:
+        root = Path(tmp)
+        (root / "base").mkdir()
+        bases = build_bases(root / "base")
+        for reader, name, base in bases:
+            sound = pool.run(reader, base)[0]
+            tally[(reader, "none", sound)] += 1
+            kinds = KINDS + (("hostile",) if reader in ("params", "sources") else ())
+            for i in range(per_base):
+                kind = kinds[i % len(kinds)]
+                case = root / "case"
+                shutil.rmtree(case, ignore_errors=True)
+                case.mkdir()
+                target = case / base.name
+                if base.is_dir():
+                    shutil.copytree(base, target)
+                else:
+                    shutil.copy(base, target)
+                victim = _data_file(reader, target, rng)
+                victim.write_bytes(corrupt(reader, victim.read_bytes(), kind, rng))
+                outcome, detail = pool.run(reader, target)
+                tally[(reader, kind, outcome)] += 1
+                if outcome in BUGS:
+                    keep = root.parent / f"impc-bug-{reader}-{kind}-{i}"
+                    shutil.rmtree(keep, ignore_errors=True)
+                    shutil.copytree(case, keep)
+                    bugs.append(
+                        {"reader": reader, "base": name, "kind": kind, "i": str(i),
+                         "outcome": outcome, "detail": detail, "kept": str(keep)}
+                    )  # fmt: skip
+    pool.close()
+    return {"tally": tally, "bugs": bugs, "wall_s": time.perf_counter() - t_start}
+
+
+def table(tally: Counter[tuple[str, str, str]]) -> str:
+    """Markdown table of corrupted inputs: rows reader x kind, columns outcome."""
+    cols = ("parsed", "error", *BUGS)
+    rows = sorted({(r, k) for r, k, _ in tally if k != "none"})
+    head = "| reader | kind | inputs | " + " | ".join(cols) + " |"
+    lines = [head, "|---" * (3 + len(cols)) + "|"]
+    total: Counter[str] = Counter()
+    for r, k in rows:
+        counts = [tally[(r, k, c)] for c in cols]
+        total.update(dict(zip(cols, counts, strict=True)))
+        lines.append(f"| {r} | {k} | {sum(counts)} | " + " | ".join(map(str, counts)) + " |")
+    lines.append(
+        f"| **all** | | **{sum(total.values())}** | "
+        + " | ".join(f"**{total[c]}**" for c in cols)
+        + " |"
+    )
+    return "\n".join(lines)
+
+
+def main() -> None:
+    """CLI: ``--per-base N`` (inputs per base), ``--seed``, ``--timeout-s``."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--per-base", type=int, default=60)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--timeout-s", type=float, default=30.0)
+    args = ap.parse_args()
+    if args.worker:
+        worker()
+        return
+    res = run(args.per_base, args.seed, args.timeout_s)
+    print(table(res["tally"]))
+    sound = {r: o for r, k, o in res["tally"] if k == "none"}
+    print(f"\nsound bases: {sound}")
+    print(f"wall {res['wall_s']:.1f} s; load {os.getloadavg()}")
+    for b in res["bugs"]:
+        print(json.dumps(b))
+    sys.exit(1 if res["bugs"] else 0)
+
+
+if __name__ == "__main__":
+    main()
