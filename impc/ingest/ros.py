@@ -27,6 +27,7 @@ Humble) covers ROS 2 bags that do not.
 
 from __future__ import annotations
 
+from array import array
 from pathlib import Path
 from typing import Any, Literal
 
@@ -73,11 +74,12 @@ def _rotate(q_wxyz: F64, v: F64) -> F64:
 
 
 class _Collected:
-    """Per-topic sample lists, filled message by message."""
+    """Per-topic samples, filled message by message into flat typed arrays (8 bytes a value:
+    a list of Python floats costs about 5 times that, 1.2 GB per hour of 200 Hz IMU)."""
 
     def __init__(self) -> None:
-        self.t: list[int] = []
-        self.rows: list[list[float]] = []
+        self.t = array("q")
+        self.rows = array("d")  # row after row, each of the message type's width
         self.frame_ids: set[str] = set()
         self.orientation_missing = False
         self.cov: list[float] | None = None
@@ -202,7 +204,7 @@ def _read_open(
         st = msg.header.stamp
         col.t.append(st.sec * 1_000_000_000 + st.nanosec if stamp == "header" else recv_ns)
         col.frame_ids.add(msg.header.frame_id)
-        col.rows.append(_row(msg, conn.msgtype, topic_fields[conn.topic], col))
+        col.rows.extend(_row(msg, conn.msgtype, topic_fields[conn.topic], col))
     rec = SourceRecord(series={}, source_topics={}, notes={"frames": "ROS REP 103, copied"})
     missing: dict[str, list[str]] = {}
     for topic, fld in topic_fields.items():
@@ -211,10 +213,11 @@ def _read_open(
             raise LogError(f"topic {topic} has no messages", path)
         if col.orientation_missing:
             raise LogError(f"topic {topic} has no orientation (covariance[0] = -1)", path)
-        t = np.asarray(col.t, dtype=np.int64)
+        t = np.frombuffer(col.t, dtype=np.int64).copy()
         if stamp == "header" and not t.all():
             raise LogError(f"topic {topic} has zero header stamps; use stamp: receive", path)
-        a = np.asarray(col.rows, dtype=np.float64)
+        a = np.frombuffer(col.rows, dtype=np.float64).reshape(len(t), -1).copy()
+        del col.rows
         used = a[:, 4:10] if (mt == _IMU and fld == "imu") else a
         check_finite(used, f"topic {topic}", path)
         if fld in rec.series:

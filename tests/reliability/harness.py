@@ -11,7 +11,7 @@ ros1       ``ingest_file(kind="ros1")`` (rosbags) + ``inspect_log``
 ros2_db3   ``ingest_file(kind="ros2")`` on a rosbag2 sqlite3 folder + ``inspect_log``
 ros2_mcap  ``ingest_file(kind="ros2")`` on a rosbag2 MCAP folder + ``inspect_log``
 flight     ``read_flight`` + ``read_flight_data`` + ``inspect_log`` on one of our flights
-params     every stage's ``load_config`` on a ``params.yaml``
+params     ``load_config`` of stages ``ingest`` and ``train_real`` on a ``params.yaml``
 sources    ``load_sources`` on a ``sources.yaml``
 ========== ==================================================================================
 
@@ -49,6 +49,10 @@ MEMORY_CAP_BYTES = 2 << 30
 KINDS = ("truncate", "flip", "zero", "duplicate", "delete", "length")
 BUGS = ("traceback", "hang", "memory", "crash")
 ULOG_CROP_BYTES = 60_000  # of the data section, after the definitions
+#: Stages whose ``load_config`` reads the damaged ``params.yaml`` (same ``load_section`` /
+#: ``read_yaml`` / ``validate`` path as every stage; the others import numba/torch kernels
+#: that take 15-30 s to load).
+PARAMS_STAGES = ("ingest", "train_real")
 
 
 # --- base inputs -------------------------------------------------------------------------
@@ -259,7 +263,7 @@ def _calls(reader: str, path: Path, scratch: Path) -> None:
     elif reader == "params":
         import importlib
 
-        for stage in ("evaluate", "generate", "ingest", "train", "train_real", "train_rounds"):
+        for stage in PARAMS_STAGES:
             importlib.import_module(f"impc.stages.{stage}").load_config(path)
     else:
         from impc.stages.ingest import load_sources
