@@ -160,6 +160,7 @@ class _Walker:
         self.fmt_texts: dict[str, str] = {}
         self.sizes_of: dict[str, tuple[int, int]] | None = None
         self.registered: dict[int, str] = {}
+        self.id_sizes: dict[int, tuple[int, int]] = {}  # registered id -> message size range
         self.in_data = False
         self.last_us: int | None = None
         self.open: list[Damage] = []  # damage still waiting for the next timestamp
@@ -259,9 +260,13 @@ class _Walker:
         elif typ in (ord("A"), ord("L"), ord("C")):
             self.in_data = True
         if typ == ord("A"):
-            self.registered[_U16.unpack_from(body, 1)[0]] = body[3:].decode("ascii")
+            msg_id, name = _U16.unpack_from(body, 1)[0], body[3:].decode("ascii")
+            self.registered[msg_id] = name
+            lo, hi = self.sized()[name]
+            self.id_sizes[msg_id] = (lo + 2, hi + 2)
         elif typ == ord("R"):
             self.registered.pop(_U16.unpack_from(body)[0], None)
+            self.id_sizes.pop(_U16.unpack_from(body)[0], None)
         elif typ == ord("D") and len(body) >= 10:
             self.last_us = _U64.unpack_from(body, 2)[0]
             for d in self.open:
@@ -330,29 +335,48 @@ def scan_ulog(raw: bytes) -> UlogScan:
     """
     w = _Walker(raw)
     scan = UlogScan(size=len(raw))
-    pos = min(_FILE_HEAD, len(raw))
-    while pos < w.end:
+    n, unpack, u16, u64 = len(raw), _HEAD.unpack_from, _U16.unpack_from, _U64.unpack_from
+    id_sizes = w.id_sizes  # updated in place by w.accept
+    pos = start = min(_FILE_HEAD, n)  # start: of the run of kept messages that pos ends
+
+    def cut(at: int) -> None:
+        if at > start:
+            scan.spans.append((start, at))
+
+    while pos < n:
+        if pos + 3 <= n:  # fast path: a sound data message (most of the file)
+            size, typ = unpack(raw, pos)
+            end = pos + 3 + size
+            if typ == 0x44 and end <= n and size >= 10:
+                lim = id_sizes.get(u16(raw, pos + 3)[0])
+                if lim is not None and lim[0] <= size <= lim[1]:
+                    w.last_us = u64(raw, pos + 5)[0]
+                    if w.open:
+                        for d in w.open:
+                            d.after_us = w.last_us
+                        w.open.clear()
+                    pos = end
+                    continue
         verdict, end = w.check(pos)
         if verdict == "ok":
             w.accept(pos, end)
-            if scan.spans and scan.spans[-1][1] == pos:
-                scan.spans[-1] = (scan.spans[-1][0], end)
-            else:
-                scan.spans.append((pos, end))
             pos = end
             continue
+        cut(pos)
         if verdict == "truncated_tail":
-            w.drop(verdict, pos, w.end, scan.damage)
+            w.drop(verdict, pos, n, scan.damage)
+            pos = start = n
             break
         if verdict != "bad_header" and w.chain_ok(end):
             w.drop(verdict, pos, end, scan.damage)  # one whole message, framing intact
-            pos = end
+            pos = start = end
             continue
         nxt = pos + 1
-        while nxt < w.end and not w.chain_ok(nxt):
+        while nxt < n and not w.chain_ok(nxt):
             nxt += 1
         w.drop("bad_header", pos, nxt, scan.damage)
-        pos = nxt
+        pos = start = nxt
+    cut(pos)
     scan.formats = w.sized()
     scan.registered = w.registered
     return scan

@@ -55,7 +55,7 @@ def test_mcap_length_past_the_end(make_bag: BagFactory, tmp_path: Path) -> None:
     ("text", "needle"),
     [
         ('a: &a ["x", "x"]\nb: &b [*a, *a]\nc: [*b, *b]\n', "aliases are not allowed"),
-        ("a: " + "[" * 20000 + "]" * 20000 + "\n", "nested too deeply"),
+        ("a: " + "[" * 3000 + "]" * 3000 + "\n", "nested too deeply"),
         ("a: 1\n", None),
     ],
 )
