@@ -86,6 +86,12 @@ class UlogScan:
         out = bytearray(raw[:_FILE_HEAD])
         for a, b in self.spans:
             out += raw[a:b]
+        if len(out) >= _FILE_HEAD + 43 and out[_FILE_HEAD + 2] == ord("B"):
+            # The kept messages are one linear stream now: appended-data offsets (into the
+            # original file) would point pyulog elsewhere, so the flag and offsets go.
+            body = _FILE_HEAD + 3
+            out[body + 8] &= 0xFE
+            out[body + 16 : body + 40] = bytes(24)
         return bytes(out)
 
 
