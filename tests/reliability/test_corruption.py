@@ -77,7 +77,7 @@ def test_corrupted_input_is_parsed_or_one_line_error(
 
 @pytest.mark.slow
 def test_harness_over_every_reader() -> None:
-    """60 inputs per base (10 bases: 600 inputs, about 2-3 min on 2 busy cores)."""
+    """60 inputs per base (9 bases: 540 inputs, 93 s on 2 cores at load 9)."""
     res = run(per_base=60, seed=11, timeout_s=30.0)
     bugs = res["bugs"]
     assert not bugs, bugs[:3]
