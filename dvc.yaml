@@ -19,6 +19,8 @@ stages:
       - impc/stages/executor.py
       - impc/scale
       - impc/config.py
+      - impc/__init__.py
+      - impc/runtime.py
     params:
       - pipeline/params.yaml:
           - generate
@@ -37,6 +39,8 @@ stages:
       - impc/stages/ingest.py
       - impc/stages/sections.py
       - impc/config.py
+      - impc/__init__.py
+      - impc/runtime.py
     params:
       - pipeline/params.yaml:
           - ingest
@@ -60,6 +64,8 @@ stages:
         - impc/stages/train.py
         - impc/stages/sections.py
         - impc/config.py
+        - impc/__init__.py
+        - impc/runtime.py
       params:
         - pipeline/params.yaml:
             - train
@@ -86,6 +92,8 @@ stages:
       - impc/stages/train.py
       - impc/stages/generate.py
       - impc/config.py
+      - impc/__init__.py
+      - impc/runtime.py
     params:
       - pipeline/params.yaml:
           - train_rounds
@@ -112,6 +120,8 @@ stages:
       - impc/stages/train_real.py
       - impc/stages/sections.py
       - impc/config.py
+      - impc/__init__.py
+      - impc/runtime.py
     params:
       - pipeline/params.yaml:
           - train_real
@@ -125,6 +135,7 @@ stages:
     deps:
       - impc/learn/ppo.py
       - impc/learn/ppo_env.py
+      - impc/learn/ppo_store.py
       - impc/learn/config.py
       - impc/sim
       - impc/dynamics
@@ -133,6 +144,8 @@ stages:
       - impc/stages/train_ppo.py
       - impc/stages/sections.py
       - impc/config.py
+      - impc/__init__.py
+      - impc/runtime.py
     params:
       - pipeline/params.yaml:
           - ppo
@@ -159,6 +172,8 @@ stages:
       - impc/stages/executor.py
       - impc/scale
       - impc/config.py
+      - impc/__init__.py
+      - impc/runtime.py
     params:
       - pipeline/params.yaml:
           - eval
@@ -191,6 +206,8 @@ stages:
       - impc/stages/executor.py
       - impc/scale
       - impc/config.py
+      - impc/__init__.py
+      - impc/runtime.py
     params:
       - pipeline/params.yaml:
           - eval_rotorpy
@@ -209,6 +226,8 @@ stages:
       - impc/stages/evaluate_rotorpy.py
       - impc/stages/sections.py
       - impc/config.py
+      - impc/__init__.py
+      - impc/runtime.py
     params:
       - pipeline/params.yaml:
           - paths.reports_dir

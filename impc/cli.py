@@ -92,6 +92,9 @@ def ingest(
         list[str] | None, typer.Option(help="with FILE: SOURCE_TOPIC=SCHEMA_TOPIC, repeatable")
     ] = None,
     select: Annotated[str, typer.Option(help="with FILE: all, armed or in_air")] = "all",
+    strict: Annotated[
+        bool, typer.Option(help="with FILE: refuse a damaged log instead of keeping what validates")
+    ] = False,
     params: Annotated[Path, typer.Option(help="params file")] = Path("pipeline/params.yaml"),
     set_: Annotated[
         list[str] | None, typer.Option("--set", help="override ingest.KEY=VALUE, repeatable")
@@ -112,7 +115,7 @@ def ingest(
     if any(len(p) != 2 for p in pairs):
         raise ConfigError("--topic takes SOURCE_TOPIC=SCHEMA_TOPIC", file)
     topics = {a: b for a, b in pairs} or None
-    stage.ingest_file(file, kind, out, topics, select)  # type: ignore[arg-type]
+    stage.ingest_file(file, kind, out, topics, select, strict=strict)  # type: ignore[arg-type]
     typer.echo(f"wrote {out}")
 
 

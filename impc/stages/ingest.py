@@ -80,6 +80,8 @@ def run(config: IngestConfig, paths: IngestPaths, root: Path) -> list[Path]:
             f"ingest.only names unknown sources {unknown}; known: {names}", sources_path
         )
     chosen = [s for s in listed if not config.only or s.name in config.only]
+    if config.strict:
+        chosen = [s.model_copy(update={"strict": True}) for s in chosen]
     return ingest_all(chosen, root, _resolve(root, paths.real_dir), config.quality)
 
 
@@ -90,6 +92,7 @@ def ingest_file(
     topics: dict[str, str] | None = None,
     select: Selection = "all",
     quality: QualityConfig | None = None,
+    strict: bool = False,
 ) -> Path:
     """Ingest one file outside ``sources.yaml`` (``impc-pipeline ingest FILE --kind K``).
 
@@ -100,6 +103,7 @@ def ingest_file(
         topics: Source topic -> schema topic; None: the kind's defaults.
         select: Segment selection.
         quality: Thresholds; None: defaults.
+        strict: Refuse a damaged log instead of keeping what validates.
 
     Returns:
         ``out``.
@@ -111,6 +115,7 @@ def ingest_file(
         "kind": kind,
         "topics": topics,
         "segment": {"select": select},
+        "strict": strict,
     }
     src = validate(SourceConfig, data, file)
     flight = ingest_source(src, file, quality or QualityConfig())

@@ -34,6 +34,10 @@ class IngestConfig(StrictConfig):
         default_factory=list, description="names of the sources to ingest; empty: all"
     )
     quality: QualityConfig = Field(default_factory=QualityConfig)
+    strict: bool = Field(
+        False,
+        description="refuse every damaged source (as if each had strict: true in sources.yaml)",
+    )
 
 
 class IngestPaths(BaseModel):
