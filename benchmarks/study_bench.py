@@ -4,8 +4,8 @@ Run: ``python benchmarks/study_bench.py [--params pipeline/params.yaml] [--force
 Clones the committed tree into a temporary folder with nothing beside it (no ``shared/``),
 copies the chosen params file over ``pipeline/params.yaml`` there, runs ``dvc repro`` and
 stamps each ``Running stage`` line as it arrives: a stage's time is from its line to the
-next one (or to the end), DVC's own hashing included. Prints a markdown table and writes
-the clone's ``dvc.lock`` next to it (``--keep DIR`` keeps the whole clone).
+next one (or to the end), DVC's own hashing included. Prints a markdown table;
+``--keep DIR`` keeps the whole clone (its ``dvc.lock`` holds the output hashes).
 """
 
 from __future__ import annotations
@@ -69,7 +69,6 @@ def main() -> None:
         end = marks[i + 1][1] if i + 1 < len(marks) else total
         print(f"| {stage} | {_fmt(end - start)} |")
     print(f"| **whole study** | **{_fmt(total)}** |")
-    shutil.copy(repo / "dvc.lock", Path.cwd() / "dvc.lock.study")
     if args.keep is not None:
         shutil.move(str(repo), str(args.keep))
     shutil.rmtree(tmp, ignore_errors=True)
