@@ -55,7 +55,7 @@ stages:
       cmd: impc-pipeline train --variant ${item} --params pipeline/params.yaml
       deps:
         - ${paths.sim_dir}
-        - impc/learn
+        - impc/imperative
         - impc/estimation
         - impc/dynamics
         - impc/control
@@ -78,7 +78,7 @@ stages:
     cmd: impc-pipeline train --rounds --params pipeline/params.yaml
     deps:
       - ${paths.scenarios_dir}
-      - impc/learn
+      - impc/imperative
       - impc/sim
       - impc/sensors
       - impc/estimation
@@ -107,13 +107,14 @@ stages:
     cmd: impc-pipeline train --variant effectiveness --params pipeline/params.yaml
     deps:
       - ${paths.real_dir}
-      - impc/learn/effectiveness.py
-      - impc/learn/real_steps.py
-      - impc/learn/real_replay.py
-      - impc/learn/real_attitude.py
-      - impc/learn/denoiser.py
-      - impc/learn/objectives.py
-      - impc/learn/config.py
+      - impc/reallog/effectiveness.py
+      - impc/reallog/steps.py
+      - impc/reallog/replay.py
+      - impc/reallog/attitude.py
+      - impc/imperative/denoiser.py
+      - impc/imperative/objectives.py
+      - impc/imperative/config.py
+      - impc/reallog/config.py
       - impc/estimation
       - impc/dynamics
       - impc/io
@@ -133,10 +134,7 @@ stages:
   train_ppo:
     cmd: impc-pipeline train --variant ppo --params pipeline/params.yaml
     deps:
-      - impc/learn/ppo.py
-      - impc/learn/ppo_env.py
-      - impc/learn/ppo_store.py
-      - impc/learn/config.py
+      - impc/baselines
       - impc/sim
       - impc/dynamics
       - impc/sensors
@@ -165,7 +163,8 @@ stages:
       - impc/report
       - impc/sim
       - impc/control
-      - impc/learn
+      - impc/imperative
+      - impc/baselines
       - impc/metrics
       - impc/stages/evaluate.py
       - impc/stages/sections.py
@@ -192,12 +191,14 @@ stages:
       - ${paths.models_dir}/impc
       - ${paths.models_dir}/ppo
       - impc/evaluation
+      - impc/rotorpy
       - impc/sim
       - impc/sensors
       - impc/estimation
       - impc/control
       - impc/dynamics
-      - impc/learn
+      - impc/imperative
+      - impc/baselines
       - impc/metrics
       - impc/report/tables.py
       - impc/io/atomic.py

@@ -57,9 +57,9 @@ def child(work: Path) -> dict[str, float]:
     import numpy as np
     import torch
 
-    from impc.learn.ppo import PPOTrainConfig
-    from impc.learn.ppo_env import OBS_SIZE
-    from impc.learn.ppo_store import build_policy
+    from impc.baselines.ppo import PPOTrainConfig
+    from impc.baselines.ppo_env import OBS_SIZE
+    from impc.baselines.ppo_store import build_policy
     from impc.stages import generate, train
 
     os.chdir(work)

@@ -2,7 +2,7 @@
 
 Holds a hover command on RotorPy's model of our Iris at 1 kHz and reports simulated seconds
 per wall second for: RotorPy's ``Multirotor.step`` (scipy ``solve_ivp``, its default RK45,
-one vehicle), and :class:`impc.sim.rotorpy_physics.RotorPyPhysics` (our RK4 on
+one vehicle), and :class:`impc.rotorpy.physics.RotorPyPhysics` (our RK4 on
 ``BatchedMultirotor.statedot``) at B = 1, 110 and 550 vehicles (one airframe's evaluation
 batch is 550: 5 variants × 11 cells × 10 seeds).
 
@@ -24,9 +24,9 @@ def main() -> None:
     """Print the table."""
     from rotorpy.vehicles.multirotor import Multirotor
 
-    from impc.sim.rotorpy_physics import RotorPyPhysics, hover_state
-    from impc.sim.rotorpy_plant import torch_threads
-    from impc.sim.rotorpy_vehicle import ROTORPY_GRAVITY_M_S2, airframe
+    from impc.rotorpy.physics import RotorPyPhysics, hover_state
+    from impc.rotorpy.plant import torch_threads
+    from impc.rotorpy.vehicle import ROTORPY_GRAVITY_M_S2, airframe
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--seconds", type=float, default=0.5, help="simulated seconds per case")

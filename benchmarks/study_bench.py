@@ -58,9 +58,11 @@ def main() -> None:
     total = time.perf_counter() - t0
     if rc != 0:
         raise SystemExit(f"dvc repro failed with exit code {rc} (clone kept in {repo})")
-    print(f"# study_bench {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC, "
-          f"{platform.machine()} {os.cpu_count()} cpus, load before {load0[0]:.2f}, "
-          f"after {os.getloadavg()[0]:.2f}; params {args.params}; {' '.join(cmd)} on a bare clone")
+    print(
+        f"# study_bench {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC, "
+        f"{platform.machine()} {os.cpu_count()} cpus, load before {load0[0]:.2f}, "
+        f"after {os.getloadavg()[0]:.2f}; params {args.params}; {' '.join(cmd)} on a bare clone"
+    )
     print("| stage | wall |")
     print("|---|---|")
     if marks:

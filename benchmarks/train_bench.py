@@ -22,9 +22,9 @@ import torch
 import yaml
 
 from impc.dynamics.vehicle import VehicleParams
-from impc.learn.dataset import StepData, load_steps
-from impc.learn.rounds import RoundsConfig, train_rounds
-from impc.learn.trainer import TrainerConfig, TrainState, train
+from impc.imperative.dataset import StepData, load_steps
+from impc.imperative.rounds import RoundsConfig, train_rounds
+from impc.imperative.trainer import TrainerConfig, TrainState, train
 from impc.sim.config import SimConfig
 from impc.sim.scenario import load_scenarios
 from impc.stages.generate import NoiseConfig

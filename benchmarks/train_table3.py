@@ -31,11 +31,11 @@ import torch
 import yaml
 
 from impc.dynamics.vehicle import VehicleParams
+from impc.imperative.dataset import build_steps
+from impc.imperative.rounds import RoundsConfig, train_rounds
+from impc.imperative.trainer import TrainerConfig, train
 from impc.io.reader import find_flights, read_flight
 from impc.io.schema import TOPIC_CONTROL, TOPIC_IMU
-from impc.learn.dataset import build_steps
-from impc.learn.rounds import RoundsConfig, train_rounds
-from impc.learn.trainer import TrainerConfig, train
 from impc.report.paper import TABLE3_LEARNED
 from impc.sim.config import SimConfig
 from impc.sim.scenario import load_scenarios

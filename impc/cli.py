@@ -251,9 +251,7 @@ def _evaluate_rotorpy(params: Path, overrides: list[str], compare: bool) -> None
     Console().print(f"flights: {paths.rotorpy_dir / stage.RUNS_DIR / 'flights.csv'}")
 
 
-@app.command(
-    cls=_config_keys(("TrainStageConfig", "train"), ("TrainRoundsConfig", "train_rounds"))
-)
+@app.command(cls=_config_keys(("TrainStageConfig", "train"), ("TrainRoundsConfig", "train_rounds")))
 @user_errors
 def train(
     variant: Annotated[

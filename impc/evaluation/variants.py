@@ -70,7 +70,7 @@ def learned_vehicle(folder: Path, base: VehicleParams) -> VehicleParams:
 
 def learned_estimator(folder: Path) -> EstimatorFactory:
     """The denoiser-based onboard estimator saved in ``folder``."""
-    from impc.learn.onboard import load_denoised_estimator
+    from impc.imperative.onboard import load_denoised_estimator
 
     return load_denoised_estimator(folder)
 
@@ -79,7 +79,7 @@ def load(variant: Variant, models_dir: Path, guess: VehicleParams, mpc: MPCConfi
     """Build ``variant`` from ``models_dir``; ``guess`` is the initial-guess vehicle."""
     folder = model_dir(models_dir, variant)
     if variant is Variant.PPO:
-        from impc.learn.ppo import PPOController
+        from impc.baselines.ppo import PPOController
 
         assert folder is not None
         return Flyable(variant, lambda: PPOController(folder), None, None)

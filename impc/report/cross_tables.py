@@ -3,7 +3,7 @@
 Every table cell is ``mean ± std`` over the seeds that kept control (lost flights counted in
 ``lost``), per variant and cell, one row per simulator: ``ours`` (stage ``eval``), ``RotorPy
 (Iris)`` (our vehicle mapped to RotorPy) and ``RotorPy (Hummingbird)`` (RotorPy's own
-airframe, not retrained on: see :mod:`impc.evaluation.rotorpy_grid`).
+airframe, not retrained on: see :mod:`impc.rotorpy.grid`).
 """
 
 from __future__ import annotations

@@ -24,14 +24,14 @@ from impc.control.mpc import MPCConfig
 from impc.dynamics.vehicle import VehicleParams
 from impc.errors import ConfigError, ImpcError
 from impc.evaluation.grid import Cell
-from impc.evaluation.rotorpy_grid import DrydenSpec, fly_rotorpy_cells, on_airframe
 from impc.evaluation.variants import load, model_dir
 from impc.io.atomic import atomic_dir
 from impc.report.cross_tables import cross_metrics, cross_report, cross_tables
 from impc.report.tables import aggregate, write_table
+from impc.rotorpy.grid import DrydenSpec, fly_rotorpy_cells, on_airframe
+from impc.rotorpy.vehicle import AIRFRAMES, airframe
 from impc.scale.executor import open_executor
 from impc.sim.config import SimConfig
-from impc.sim.rotorpy_vehicle import AIRFRAMES, airframe
 from impc.sim.scenario import load_scenario
 from impc.stages.executor import load_executor
 from impc.stages.sections import EvalRotorPyConfig, RotorPyPaths

@@ -13,14 +13,9 @@ from pydantic import BaseModel, ConfigDict, Field, PositiveInt, model_validator
 
 from impc.config import StrictConfig
 from impc.evaluation.names import Variant
+from impc.imperative.config import RoundsConfig, TrainerConfig
 from impc.ingest.sources import QualityConfig
-from impc.learn.config import (
-    EffectivenessConfig,
-    RealAttitudeConfig,
-    RealReplayConfig,
-    RoundsConfig,
-    TrainerConfig,
-)
+from impc.reallog.config import EffectivenessConfig, RealAttitudeConfig, RealReplayConfig
 from impc.scale.config import ExecutorConfig
 from impc.sim.config import ImuSource
 

@@ -26,9 +26,8 @@ import torch
 from safetensors.torch import save_file
 
 from impc.config import load_section
-from impc.io.atomic import atomic_dir
-from impc.learn.dataset import StepData, load_steps
-from impc.learn.trainer import (
+from impc.imperative.dataset import StepData, load_steps
+from impc.imperative.trainer import (
     Objective,
     TrainerConfig,
     TrainState,
@@ -39,6 +38,7 @@ from impc.learn.trainer import (
     save_checkpoint,
     train,
 )
+from impc.io.atomic import atomic_dir
 from impc.report.figures import curves
 from impc.stages.sections import TrainPaths, TrainStageConfig
 

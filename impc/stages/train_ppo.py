@@ -1,6 +1,6 @@
 """Stage ``train --variant ppo``: the RL baseline, trained on the simulator (not from logs).
 
-Reads section ``ppo`` (:class:`~impc.learn.ppo.PPOTrainConfig`: budget, environment with wind
+Reads section ``ppo`` (:class:`~impc.baselines.ppo.PPOTrainConfig`: budget, environment with wind
 up to 10 m/s, seed) and ``paths.models_dir``; writes ``<models_dir>/ppo/`` atomically.
 """
 
@@ -8,8 +8,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from impc.baselines.ppo import PPOTrainConfig, PPOTrainResult, train_ppo
 from impc.config import load_section
-from impc.learn.ppo import PPOTrainConfig, PPOTrainResult, train_ppo
 from impc.stages.sections import PPOPaths
 
 

@@ -5,15 +5,15 @@ Real PX4 logs carry normalised thrust and torque setpoints whose physical scales
 
 1. fits the gains from normalised thrust to specific force and from normalised torque to
    angular acceleration per axis by least squares (the replay objective in closed form,
-   :mod:`impc.learn.effectiveness`) on the first part of the flight;
+   :mod:`impc.reallog.effectiveness`) on the first part of the flight;
 2. trains the IMU denoiser jointly with those gains on the replay residual
-   (:mod:`impc.learn.real_replay`, ``replay.enabled``);
+   (:mod:`impc.reallog.replay`, ``replay.enabled``);
 
 and reports the held-out one-step errors of ω and specific force for the initial guess, the
 gains alone and the gains with the denoiser. For every source of ``attitude_sources`` (logs
 with ground truth, e.g. PX4 SITL) it trains the denoiser supervised on the true attitude
 and reports the held-out attitude-estimation RMSE before and after
-(:mod:`impc.learn.real_attitude`).
+(:mod:`impc.reallog.attitude`).
 
 Reads section ``train_real`` and ``paths``; writes atomically into
 ``<models_dir>/effectiveness/``: ``<source>.json`` (the report), ``<source>.<part>.safetensors``
@@ -33,17 +33,17 @@ import torch
 from safetensors.torch import save_file
 
 from impc.config import load_section
+from impc.imperative.denoiser import ImuDenoiser
 from impc.io.atomic import atomic_dir
 from impc.io.reader import read_flight
 from impc.io.schema import TOPIC_CONTROL, TOPIC_IMU
-from impc.learn.denoiser import ImuDenoiser
-from impc.learn.effectiveness import fit_report
-from impc.learn.real_attitude import (
+from impc.reallog.attitude import (
     attitude_report,
     train_supervised,
     truth_track,
 )
-from impc.learn.real_replay import replay_data, replay_report, train_replay
+from impc.reallog.effectiveness import fit_report
+from impc.reallog.replay import replay_data, replay_report, train_replay
 from impc.stages.sections import TrainRealConfig, TrainRealPaths
 
 OUT_NAME = "effectiveness"

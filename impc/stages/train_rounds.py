@@ -1,4 +1,4 @@
-"""Stage ``train --rounds``: on-policy rounds of fly-then-train (:mod:`impc.learn.rounds`).
+"""Stage ``train --rounds``: on-policy rounds of fly-then-train (:mod:`impc.imperative.rounds`).
 
 Reads section ``train_rounds`` (:class:`TrainRoundsConfig`), ``generate.noise`` (the rounds
 fly with the simulator settings the logged data had) and ``paths``; writes atomically
@@ -23,16 +23,16 @@ from safetensors.torch import save_file
 
 from impc.config import load_section
 from impc.dynamics.vehicle import VehicleParams
-from impc.io.atomic import atomic_dir
-from impc.learn.checkpoint import StaleCheckpointError, load_checkpoint, save_checkpoint
-from impc.learn.rounds import (
+from impc.imperative.checkpoint import StaleCheckpointError, load_checkpoint, save_checkpoint
+from impc.imperative.rounds import (
     believed_vehicle,
     fly_steps,
     round_flights,
     rounds_trainer,
     train_rounds,
 )
-from impc.learn.trainer import TrainState, make_state
+from impc.imperative.trainer import TrainState, make_state
+from impc.io.atomic import atomic_dir
 from impc.scale.executor import open_executor
 from impc.sim.config import SimConfig
 from impc.sim.scenario import load_scenarios

@@ -50,9 +50,9 @@ def main(work: Path, out: Path, sim_only: bool) -> None:
     import numpy as np
     import torch
 
-    from impc.learn.ppo import PPOTrainConfig
-    from impc.learn.ppo_env import OBS_SIZE
-    from impc.learn.ppo_store import build_policy
+    from impc.baselines.ppo import PPOTrainConfig
+    from impc.baselines.ppo_env import OBS_SIZE
+    from impc.baselines.ppo_store import build_policy
     from impc.stages import generate, train
 
     os.chdir(work)

@@ -153,7 +153,8 @@ def test_rosbags_anyreader_reads_every_message_exactly(written: tuple[Path, Flig
     seen: dict[str, int] = {}
     with AnyReader([out], default_typestore=typestore()) as reader:
         assert {c.topic: c.msgtype for c in reader.connections} == {
-            **{s.topic: s.msgtype for s in TOPICS}, TOPIC_TF: MSG_TF
+            **{s.topic: s.msgtype for s in TOPICS},
+            TOPIC_TF: MSG_TF,
         }
         last = -1
         for conn, t_log, raw in reader.messages():

@@ -1,0 +1,92 @@
+"""A trained denoiser as the simulator's onboard estimator (the "IMU⁺" of IMU⁺+MPC and iMPC).
+
+Each 50 Hz control period the simulator hands over the period's raw samples; they are
+corrected by the denoiser over causal windows (the same windows, replicate-padded at the
+flight start, that training used) and integrated by the classic strapdown kernel.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import numpy.typing as npt
+import torch
+from safetensors.torch import load_file
+
+from impc.errors import ImpcError
+from impc.estimation.strapdown_fast import FastStrapdown
+from impc.imperative.denoiser import DenoiserConfig, ImuDenoiser
+from impc.sim.simulator import EstimatorFactory
+
+F64 = npt.NDArray[np.float64]
+WEIGHTS_FILE = "weights.safetensors"
+CONFIG_FILE = "config.json"
+_PREFIX = "denoiser."
+
+
+def load_denoiser(folder: Path) -> ImuDenoiser:
+    """The denoiser saved by ``impc-pipeline train`` in ``folder`` (eval mode, float64)."""
+    folder = Path(folder)
+    try:
+        snap = json.loads((folder / CONFIG_FILE).read_text(encoding="utf-8"))
+        cfg = DenoiserConfig.model_validate(snap["trainer"]["denoiser"])
+        weights = load_file(str(folder / WEIGHTS_FILE))
+    except (OSError, KeyError, ValueError) as exc:
+        raise ImpcError(f"cannot load the denoiser ({type(exc).__name__}: {exc})", folder) from None
+    state = {k.removeprefix(_PREFIX): v for k, v in weights.items() if k.startswith(_PREFIX)}
+    if not state:
+        raise ImpcError("the model has no denoiser weights", folder)
+    net = ImuDenoiser(cfg)
+    net.load_state_dict(state)
+    net.eval()
+    return net
+
+
+class DenoisedStrapdown:
+    """Denoise each block of raw samples, then integrate it (numpy in, numpy out).
+
+    Args:
+        net: the trained denoiser.
+        R0_wb, v0_w, p0_w: (B, 3, 3), (B, 3), (B, 3) true initial state.
+    """
+
+    def __init__(self, net: ImuDenoiser, R0_wb: F64, v0_w: F64, p0_w: F64) -> None:
+        self.net = net
+        self.inner = FastStrapdown(R0_wb, v0_w, p0_w)
+        self._history: F64 | None = None  # (B, W-1, 6) raw samples before the block
+
+    def update_block(self, gyro: F64, accel: F64, dt_s: float) -> None:
+        """Correct and integrate (B, n, 3) gyro (rad/s) and accelerometer (m/s²) samples."""
+        raw = np.concatenate((gyro, accel), -1)  # (B, n, 6)
+        W = self.net.config.window
+        if self._history is None:
+            self._history = np.repeat(raw[:, :1], W - 1, axis=1)
+        seq = np.concatenate((self._history, raw), 1)  # (B, W-1+n, 6)
+        with torch.inference_mode():
+            # Only the n new samples' windows (the network's own windowing would build all).
+            wins = self.net.windows(torch.from_numpy(seq))[:, W - 1 :]  # (B, n, 6W)
+            corr = self.net.decoder(self.net.encoder(wins)) * self.net.out_scale
+            fixed = raw + corr.numpy()
+        self._history = seq[:, seq.shape[1] - (W - 1) :]
+        self.inner.update_block(
+            np.ascontiguousarray(fixed[..., :3]), np.ascontiguousarray(fixed[..., 3:]), dt_s
+        )
+
+    def state12(self) -> F64:
+        """Current estimate (B, 12)."""
+        return self.inner.state12()
+
+
+def load_denoised_estimator(folder: Path) -> EstimatorFactory:
+    """An estimator factory for the simulator from a trained model folder."""
+    net = load_denoiser(folder)
+
+    def make(R0: F64, v0: F64, p0: F64) -> DenoisedStrapdown:
+        return DenoisedStrapdown(net, R0, v0, p0)
+
+    return make
+
+
+__all__ = ["DenoisedStrapdown", "load_denoised_estimator", "load_denoiser"]

@@ -1,0 +1,301 @@
+r"""Offline training of the variants (DESIGN §5) from logged steps.
+
+* ``mpc_plus``: learnable :class:`~impc.dynamics.params.RigidBodyParams` (log-mass,
+  Cholesky inertia) from the initial guess, classic integrator, objective ``replay`` or
+  ``bilevel`` (:mod:`impc.imperative.objectives`).
+* ``imu_plus``: the denoiser alone, supervised on ground-truth attitude and velocity
+  increments (AirIMU); the parameters stay at the initial guess.
+* ``impc``: denoiser and parameters in one run, on decoupled paths (``impc_coupling``):
+
+  - ``decoupled`` (default): the parameters see ``U`` of the objective on the *classic*
+    samples (exactly ``mpc_plus``'s residual), so the network cannot absorb model error into
+    the parameters' path; the network sees ``supervised_weight`` × the AirIMU supervision
+    plus, from ``consistency_start`` × ``iterations`` on (the parameters have converged by
+    then), ``consistency_weight`` × the dynamics-consistency residual: its denoised
+    ``x^I_{k+1}`` against the replay prediction ``F_θ(x^I_k, u_k)`` with ``θ`` detached.
+  - ``joint``: the paper's single objective, ``U`` through the denoised ``x^I_{k+1}`` for
+    both plus the supervision (measured: the network bends its attitude increments towards
+    the 50 %-off model early on; inertia and the held-out attitude error end worse).
+
+  The one-step ``U`` is blind to a constant gyro correction (``x^I_k`` carries the same
+  bias, detached, so it cancels in ``x^I_{k+1} − x_{k+1}``); the supervision is what lets
+  the network learn the IMU unit's fixed turn-on bias. The per-flight part of the turn-on
+  bias is unobservable from one flight's IMU and control alone (it cancels the same way).
+
+Adam on every parameter, cosine learning-rate decay; each iteration uses all steps or a
+seeded random subset (``steps_per_batch``). Deterministic given ``seed``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch import Tensor
+
+from impc.control.mpc import MPC, MPCConfig
+from impc.dynamics.params import RigidBodyParams
+from impc.dynamics.rotation import euler_to_matrix
+from impc.dynamics.state import EULER
+from impc.dynamics.vehicle import VehicleParams
+from impc.errors import ImpcError
+from impc.estimation.preintegration import rotation_error
+from impc.imperative.checkpoint import (
+    StaleCheckpointError,
+    load_checkpoint,
+    run_key,
+    save_checkpoint,
+)
+from impc.imperative.config import Coupling, Objective, TrainerConfig, Variant
+from impc.imperative.dataset import StepData
+from impc.imperative.denoiser import ImuDenoiser
+from impc.imperative.objectives import (
+    bilevel_prediction,
+    imu_next,
+    imu_states,
+    replay_prediction,
+    step_loss,
+    supervised_loss,
+)
+from impc.imperative.start_rate import start_states
+
+
+@dataclass
+class TrainState:
+    """Everything a checkpoint holds."""
+
+    params: RigidBodyParams
+    denoiser: ImuDenoiser | None
+    optimizer: torch.optim.Adam
+    scheduler: torch.optim.lr_scheduler.LRScheduler
+    generator: torch.Generator
+    iteration: int = 0
+    curves: list[dict[str, float]] = field(default_factory=list)
+
+
+def initial_vehicle(cfg: TrainerConfig, nominal: VehicleParams | None = None) -> VehicleParams:
+    """The initial guess: the nominal vehicle scaled by the configured factors."""
+    return (nominal or VehicleParams()).scaled(cfg.initial_mass_factor, cfg.initial_inertia_factor)
+
+
+def make_state(cfg: TrainerConfig, nominal: VehicleParams | None = None) -> TrainState:
+    """Fresh parameters, network (seeded init) and optimiser."""
+    guess = initial_vehicle(cfg, nominal)
+    params = RigidBodyParams(
+        guess.mass_kg, guess.inertia_kgm2, learn_off_diagonal=cfg.learn_off_diagonal
+    )
+    params.requires_grad_(cfg.learns_params)
+    den = None
+    groups: list[dict[str, Any]] = []
+    if cfg.learns_params:
+        groups.append({"params": list(params.parameters()), "lr": cfg.lr_params})
+    if cfg.uses_denoiser:
+        with torch.random.fork_rng():
+            torch.manual_seed(cfg.seed)
+            den = ImuDenoiser(cfg.denoiser)
+        groups.append({"params": list(den.parameters()), "lr": cfg.lr_network})
+    opt = torch.optim.Adam(groups)
+    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, cfg.iterations, eta_min=0.0)
+    gen = torch.Generator().manual_seed(cfg.seed)
+    return TrainState(params, den, opt, sched, gen)
+
+
+def param_errors(params: RigidBodyParams, truth: VehicleParams | None) -> dict[str, float]:
+    """Mass and inertia, and their relative errors vs ``truth`` (principal axes: diagonal)."""
+    with torch.no_grad():
+        m, J = params()
+    out = {"mass_kg": float(m)} | {f"J{a}{a}_kgm2": float(J[i, i]) for i, a in enumerate("xyz")}
+    if truth is not None:
+        Jt = torch.tensor(truth.inertia_kgm2, dtype=torch.float64)
+        out["mass_err"] = float(m) / truth.mass_kg - 1.0
+        for i, a in enumerate("xyz"):
+            out[f"J{a}{a}_err"] = float(J[i, i] / Jt[i, i]) - 1.0
+    return out
+
+
+def corrected_imu(state: TrainState, data: StepData) -> Tensor:
+    """The flights' IMU (F, n_max, 6), denoised when the variant has a denoiser."""
+    if state.denoiser is None:
+        return data.imu
+    out: Tensor = state.denoiser(data.imu).imu
+    return out
+
+
+def attitude_rmse_rad(data: StepData, imu: Tensor) -> float:
+    """RMS attitude error (rad) at the control instants of ``imu`` integrated vs truth."""
+    if data.truth_R is None:
+        return math.nan
+    with torch.no_grad():
+        x = imu_states(data, imu)
+        e = rotation_error(euler_to_matrix(x[:, EULER]), data.truth_R)
+    return float(e.norm(dim=-1).pow(2).mean().sqrt())
+
+
+def _prediction(
+    cfg: TrainerConfig,
+    x_k: Tensor,
+    batch: StepData,
+    params: RigidBodyParams,
+    mpc: MPC | None,
+    x_start: Tensor,
+) -> Tensor:
+    """The model's ``x_{k+1}`` from ``x_start``; the bi-level MPC re-solves from ``x_k``."""
+    if cfg.objective == "bilevel":
+        assert mpc is not None
+        return bilevel_prediction(x_k, params, mpc, cfg.bilevel_gradient, x_start)
+    return replay_prediction(x_start, batch.control, params, batch.dt_ctrl_s)
+
+
+def _start(
+    cfg: TrainerConfig, data: StepData, batch: StepData, x_k: Tensor, imu: Tensor,
+    params: RigidBodyParams,
+) -> Tensor:  # fmt: skip
+    """``x_k`` with the start rate of ``cfg.start_rate`` under the current (detached) inertia."""
+    with torch.no_grad():
+        J = params()[1]
+    return start_states(data, batch, x_k, imu, J, cfg.start_rate)
+
+
+def batch_loss(
+    cfg: TrainerConfig,
+    state: TrainState,
+    data: StepData,
+    mpc: MPC | None,
+    iteration: int | None = None,
+) -> tuple[Tensor, StepData]:
+    """The loss of one iteration on a (sub)batch of steps, and the batch.
+
+    ``iteration`` (default: ``state.iteration``) switches the ``impc`` consistency term on.
+    """
+    S = data.n_steps
+    if 0 < cfg.steps_per_batch < S:
+        idx = torch.randperm(S, generator=state.generator)[: cfg.steps_per_batch].sort().values
+        batch = data.subset(idx)
+    else:
+        batch = data
+    imu = corrected_imu(state, data)
+    sup = None
+    if cfg.uses_denoiser and batch.truth is not None:
+        sup = supervised_loss(batch, imu, cfg.loss).mean()
+    if cfg.variant == "imu_plus":
+        if sup is None:
+            raise ImpcError("imu_plus is supervised on ground truth; the logs have none")
+        return sup, batch
+    if cfg.variant == "impc" and cfg.impc_coupling == "decoupled":
+        # parameters: mpc_plus's residual on the classic samples (no network in this path)
+        x_c = batch.estimate
+        x_s = _start(cfg, data, batch, x_c, data.imu, state.params)
+        x_pred_c = _prediction(cfg, x_c, batch, state.params, mpc, x_s)
+        loss = step_loss(imu_next(batch, x_c, data.imu), x_pred_c, cfg.loss).mean()
+        it = state.iteration if iteration is None else iteration
+        if cfg.consistency_weight > 0 and it >= cfg.consistency_start * cfg.iterations:
+            x_k = imu_states(batch, imu)
+            with torch.no_grad():
+                x_s = _start(cfg, data, batch, x_k, imu, state.params)
+                x_pred = replay_prediction(x_s, batch.control, state.params, batch.dt_ctrl_s)
+            cons = step_loss(imu_next(batch, x_k, imu), x_pred, cfg.loss).mean()
+            loss = loss + cfg.consistency_weight * cons
+    else:
+        x_k = batch.estimate if state.denoiser is None else imu_states(batch, imu)
+        x_s = _start(cfg, data, batch, x_k, imu.detach(), state.params)
+        x_pred = _prediction(cfg, x_k, batch, state.params, mpc, x_s)
+        loss = step_loss(imu_next(batch, x_k, imu), x_pred, cfg.loss).mean()
+    if sup is not None and cfg.supervised_weight > 0:
+        loss = loss + cfg.supervised_weight * sup
+    return loss, batch
+
+
+Progress = Callable[[int, int, dict[str, float]], None]
+
+
+def train(
+    data: StepData,
+    cfg: TrainerConfig,
+    *,
+    checkpoint: Path | None = None,
+    progress: Progress | None = None,
+    nominal: VehicleParams | None = None,
+    state: TrainState | None = None,
+    until: int | None = None,
+) -> TrainState:
+    """Train ``cfg.variant`` on ``data``; resume from ``checkpoint`` if it exists.
+
+    Args:
+        data: the logged steps.
+        cfg: trainer settings.
+        checkpoint: file for resumable checkpoints (None: none written).
+        progress: called after each iteration with (done, total, last curve row).
+        nominal: vehicle the initial guess scales (default: the Iris).
+        state: continue from this state instead of a fresh one (on-policy rounds).
+        until: stop after this many iterations in all (default ``cfg.iterations``): on-policy
+            rounds run one schedule over every round and train each round's share of it.
+
+    Returns:
+        The final state (parameters, network, curves).
+
+    Raises:
+        ImpcError: a non-finite loss (the last good checkpoint is kept; message names the
+            iteration), or imu_plus without ground truth.
+    """
+    torch.manual_seed(cfg.seed)
+    key = ""
+    if state is None:
+        state = make_state(cfg, nominal)
+        if checkpoint is not None:
+            key = run_key(cfg, data, nominal)
+            if checkpoint.is_file():
+                try:
+                    load_checkpoint(state, checkpoint, key=key)
+                except StaleCheckpointError:  # another run's: start afresh, overwrite it
+                    checkpoint.unlink()
+    truth = data.true_vehicle()
+    mpc = None
+    if cfg.objective == "bilevel" and cfg.variant != "imu_plus":
+        mpc = MPC(nominal or VehicleParams(), MPCConfig(
+            horizon=cfg.mpc_horizon, dt_s=data.dt_ctrl_s, warm_start=False))  # fmt: skip
+    start, stop = state.iteration, cfg.iterations if until is None else min(until, cfg.iterations)
+    for it in range(start, stop):
+        state.optimizer.zero_grad()
+        try:
+            loss, _ = batch_loss(cfg, state, data, mpc)
+            value = float(loss.detach())
+        except (RuntimeError, ValueError):  # e.g. a singular inertia after a divergent step
+            value = math.nan
+        if not math.isfinite(value):
+            where = ""
+            if checkpoint is not None:
+                where = f"; last good checkpoint (iteration {state.iteration}) kept in {checkpoint}"
+            raise ImpcError(f"non-finite loss {value} at batch {it}{where}")
+        loss.backward()  # type: ignore[no-untyped-call]
+        state.optimizer.step()
+        state.scheduler.step()
+        state.iteration = it + 1
+        row = {"iteration": float(it + 1), "loss": value} | param_errors(state.params, truth)
+        state.curves.append(row)
+        if checkpoint is not None and (state.iteration % cfg.checkpoint_every == 0):
+            save_checkpoint(state, checkpoint, key=key)
+        if progress is not None:
+            progress(state.iteration, stop, row)
+    return state
+
+
+__all__ = [
+    "Coupling",
+    "Objective",
+    "TrainState",
+    "TrainerConfig",
+    "Variant",
+    "attitude_rmse_rad",
+    "batch_loss",
+    "corrected_imu",
+    "initial_vehicle",
+    "load_checkpoint",
+    "make_state",
+    "param_errors",
+    "save_checkpoint",
+    "train",
+]

@@ -1,0 +1,1 @@
+"""Learning from real logs: control effectiveness, held-out attitude, the replay objective."""

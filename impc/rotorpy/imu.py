@@ -1,0 +1,175 @@
+"""The IMU of a RotorPy run: RotorPy's own ``Imu`` at Epson grade, or our Epson model.
+
+Both sample RotorPy's truth at 200 Hz and give the onboard estimator raw gyro (rad/s) and
+accelerometer (m/s², specific force) samples in body FLU:
+
+* ``rotorpy`` (:class:`RotorPyImuBank`, the default): RotorPy's ``rotorpy.sensors.imu.Imu``
+  — its own measurement equation (``Rᵀ(a − g)`` with its g = 9.81, IMU at the centre of
+  mass) and its own noise draws — configured to the Epson M-G365PDC1 of our model: white
+  noise of the same per-sample σ (RotorPy draws ``√(rate/2) · noise_density``, so
+  ``noise_density = N·√2`` for our density N), and as its constant ``initial_bias`` the same
+  turn-on bias our model would draw for this flight and IMU unit. The Epson's in-run bias
+  instability (≤ 1.2 °/h) is left out (RotorPy's bias random walk is 0): over a 5 s flight it
+  moves the bias by < 1e-6 rad/s.
+* ``epson`` (:class:`EpsonImu`): our :class:`~impc.sensors.imu.ImuModel` on RotorPy's true
+  body rate and specific force: the estimator sees exactly the error statistics it was
+  trained on, and only the physics is RotorPy's.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Protocol
+
+import numpy as np
+import numpy.typing as npt
+import torch
+
+from impc.rotorpy.rng import LegacyStream, stream_seed
+from impc.rotorpy.vehicle import ROTORPY_GRAVITY_M_S2
+from impc.sensors.imu import ImuModel
+from impc.sensors.noise import ImuNoiseParams
+from impc.sim.config import ImuSource
+
+F64 = npt.NDArray[np.float64]
+
+
+class ImuBank(Protocol):
+    """B flights' IMUs."""
+
+    gyro_cov: F64
+    accel_cov: F64
+
+    def measure(self, q_xyzw: F64, omega_b: F64, vdot_w: F64, wdot_b: F64) -> tuple[F64, F64]:
+        """(gyro, accel), each (B, n, 3), for n true samples: attitude (B, n, 4) in RotorPy's
+        [x, y, z, w] order, body rate (B, n, 3), acceleration in W and angular acceleration."""
+
+
+def _turn_on_bias(imu: ImuModel) -> F64:
+    g, a = imu.bias  # turn-on + Gauss–Markov at t = 0; the GM part is ≤ 1e-5 of it
+    return np.concatenate((g.numpy(), a.numpy()), -1)  # (B, 6)
+
+
+class RotorPyImuBank:
+    """One RotorPy ``Imu`` per flight, each drawing from the flight's own stream.
+
+    Args:
+        seeds: flight seeds (stream 1, as our IMU).
+        params: the Epson noise parameters.
+        unit_seed: the IMU unit (its fixed part of the turn-on bias).
+        rate_hz: sample rate, Hz.
+        noise_free: no bias, no noise.
+    """
+
+    def __init__(
+        self,
+        seeds: Sequence[int],
+        params: ImuNoiseParams,
+        unit_seed: int,
+        rate_hz: float,
+        noise_free: bool = False,
+    ) -> None:
+        from rotorpy.sensors.imu import Imu
+
+        ours = ImuModel(
+            params,
+            [np.random.default_rng(stream_seed(s, 1)) for s in seeds],
+            unit_seed,
+            rate_hz=rate_hz,
+            noise_free=noise_free,
+        )
+        bias = _turn_on_bias(ours)
+        nd_g = params.gyro_white_rad_sqrt_s * math.sqrt(2.0)
+        nd_a = params.accel_white_m_s_sqrt_s * math.sqrt(2.0)
+        self.noise_free = noise_free
+        self.imus = [
+            Imu(
+                accelerometer_params={
+                    "initial_bias": bias[b, 3:].copy(),
+                    "noise_density": np.full(3, nd_a),
+                    "random_walk": np.zeros(3),
+                },
+                gyroscope_params={
+                    "initial_bias": bias[b, :3].copy(),
+                    "noise_density": np.full(3, nd_g),
+                    "random_walk": np.zeros(3),
+                },
+                sampling_rate=rate_hz,
+                gravity_vector=np.array([0.0, 0.0, -ROTORPY_GRAVITY_M_S2]),
+            )
+            for b in range(len(seeds))
+        ]
+        self.streams = [LegacyStream(stream_seed(s, 1)) for s in seeds]
+        self.gyro_cov = ours.gyro_cov.numpy()
+        self.accel_cov = ours.accel_cov.numpy()
+
+    def measure(self, q_xyzw: F64, omega_b: F64, vdot_w: F64, wdot_b: F64) -> tuple[F64, F64]:
+        """RotorPy's measurement of every sample, flight by flight in its own stream."""
+        B, n = omega_b.shape[:2]
+        gyro, accel = np.empty((B, n, 3)), np.empty((B, n, 3))
+        for b, (imu, stream) in enumerate(zip(self.imus, self.streams, strict=True)):
+            with stream.active():
+                for k in range(n):
+                    m = imu.measurement(
+                        {"q": q_xyzw[b, k], "w": omega_b[b, k]},
+                        {"vdot": vdot_w[b, k], "wdot": wdot_b[b, k]},
+                        with_noise=not self.noise_free,
+                    )
+                    gyro[b, k], accel[b, k] = m["gyro"], m["accel"]
+        return gyro, accel
+
+
+class EpsonImu:
+    """Our Epson model on RotorPy's truth (same streams as in our simulator)."""
+
+    def __init__(
+        self,
+        seeds: Sequence[int],
+        params: ImuNoiseParams,
+        unit_seed: int,
+        rate_hz: float,
+        noise_free: bool = False,
+    ) -> None:
+        self.model = ImuModel(
+            params,
+            [np.random.default_rng(stream_seed(s, 1)) for s in seeds],
+            unit_seed,
+            rate_hz=rate_hz,
+            noise_free=noise_free,
+        )
+        self.gyro_cov = self.model.gyro_cov.numpy()
+        self.accel_cov = self.model.accel_cov.numpy()
+
+    def measure(self, q_xyzw: F64, omega_b: F64, vdot_w: F64, wdot_b: F64) -> tuple[F64, F64]:
+        """Specific force ``Rᵀ(v̇ + g z_W)`` (RotorPy's g) plus our errors."""
+        x, y, z, w = (q_xyzw[..., i] for i in range(4))
+        R = np.stack(
+            [
+                np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], -1),
+                np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], -1),
+                np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], -1),
+            ],
+            -2,
+        )
+        a = vdot_w + np.array([0.0, 0.0, ROTORPY_GRAVITY_M_S2])
+        f_b = np.einsum("bnji,bnj->bni", R, a)
+        g, acc = self.model.measure_sequence(torch.from_numpy(omega_b), torch.from_numpy(f_b))
+        return g.numpy(), acc.numpy()
+
+
+def imu_bank(
+    source: ImuSource,
+    seeds: Sequence[int],
+    params: ImuNoiseParams,
+    unit_seed: int,
+    rate_hz: float,
+    noise_free: bool = False,
+) -> ImuBank:
+    """The IMUs of a batch of flights for ``source``."""
+    cls = RotorPyImuBank if source is ImuSource.ROTORPY else EpsonImu
+    bank: ImuBank = cls(seeds, params, unit_seed, rate_hz, noise_free)
+    return bank
+
+
+__all__ = ["EpsonImu", "ImuBank", "ImuSource", "RotorPyImuBank", "imu_bank"]
