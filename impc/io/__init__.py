@@ -28,20 +28,4 @@ def __getattr__(name: str) -> Any:
     return getattr(importlib.import_module(f"impc.io.{_HOME[name]}"), name)
 
 
-__all__ = [
-    "SCHEMA_VERSION",
-    "FlightData",
-    "FlightLog",
-    "FlightMetadata",
-    "ImuSeries",
-    "PoseSeries",
-    "StateSeries",
-    "WrenchSeries",
-    "find_flights",
-    "read_flight",
-    "read_flight_data",
-    "read_flights",
-    "read_metadata",
-    "read_topics",
-    "write_flight",
-]
+__all__ = sorted(_HOME)  # every name resolves through __getattr__

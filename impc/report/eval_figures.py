@@ -8,6 +8,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import polars as pl
 import torch
+from matplotlib.figure import Figure
 
 from impc.dynamics.rotation import quat_to_euler
 from impc.metrics.attitude import attitude_error_deg
@@ -101,6 +102,22 @@ def _fig3(kept: Kept, out: Path) -> list[tuple[str, str]]:
     return [("Pitch response under impulse and step gusts, paper Fig. 3", "fig3_pitch_wind.png")]
 
 
+def _finish(fig: Figure, drawn: bool, labels: tuple[str, str, str], legend_size: int,
+            path: Path, caption: str) -> list[tuple[str, str]]:  # fmt: skip
+    """Label (x, y, title), grid, legend and save a one-axes figure; ``[]`` if nothing was drawn."""
+    if not drawn:
+        plt.close(fig)
+        return []
+    ax = fig.axes[0]
+    ax.set_xlabel(labels[0])
+    ax.set_ylabel(labels[1])
+    ax.set_title(labels[2])
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=legend_size)
+    save_png(fig, path)
+    return [(caption, path.name)]
+
+
 def _estimation_error(kept: Kept, out: Path) -> list[tuple[str, str]]:
     fig, ax = plt.subplots(figsize=(6.4, 3.6), layout="constrained")
     drawn = False
@@ -115,16 +132,10 @@ def _estimation_error(kept: Kept, out: Path) -> list[tuple[str, str]]:
         ax.plot(res.t_ctrl_ns / 1e9, np.radians(err).max(-1).mean(0) * 1e3,
                 label=VARIANT_LABELS[v])  # fmt: skip
         drawn = True
-    if not drawn:
-        plt.close(fig)
-        return []
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("max-axis attitude error (1e-3 rad)")
-    ax.set_title("IMU attitude-estimation error, 20° start (mean over seeds)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    save_png(fig, out / "estimation_error.png")
-    return [("Attitude-estimation error over time", "estimation_error.png")]
+    labels = ("time (s)", "max-axis attitude error (1e-3 rad)",
+              "IMU attitude-estimation error, 20° start (mean over seeds)")  # fmt: skip
+    return _finish(fig, drawn, labels, 8, out / "estimation_error.png",
+                   "Attitude-estimation error over time")  # fmt: skip
 
 
 def _learned(models_dir: Path, out: Path) -> list[tuple[str, str]]:
@@ -141,17 +152,11 @@ def _learned(models_dir: Path, out: Path) -> list[tuple[str, str]]:
                 y = 100.0 * df[col].abs().to_numpy()
                 ax.plot(df[x].to_numpy(), y, lw=1.1, label=f"{model}: {col.removesuffix('_err')}")
                 drawn = True
-    if not drawn:
-        plt.close(fig)
-        return []
-    ax.set_yscale("log")
-    ax.set_xlabel("training step")
-    ax.set_ylabel("|parameter error| (%)")
-    ax.set_title("Learned mass and inertia: convergence")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7)
-    save_png(fig, out / "learned_params.png")
-    return [("Learned-parameter convergence", "learned_params.png")]
+    if drawn:
+        ax.set_yscale("log")
+    labels = ("training step", "|parameter error| (%)", "Learned mass and inertia: convergence")
+    return _finish(fig, drawn, labels, 7, out / "learned_params.png",
+                   "Learned-parameter convergence")  # fmt: skip
 
 
 def write_figures(kept: Kept, models_dir: Path, out: Path) -> list[tuple[str, str]]:

@@ -53,20 +53,28 @@ def static_hour() -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     return taus, adev, samples, bias0
 
 
-def test_random_walk_at_one_second_matches_datasheet(static_hour: tuple[np.ndarray, ...]) -> None:
-    taus, adev, _, _ = static_hour
-    n = random_walk_coefficient(taus, adev)
-    ratio = n / np.array([ARW_RAD_SQRT_S] * 3 + [VRW_M_S_SQRT_S] * 3)
-    print("ARW/VRW ratio measured/set:", np.round(ratio, 4))
-    np.testing.assert_allclose(ratio, 1.0, atol=0.10)
+DATASHEET = {  # Allan-curve read-out -> (the value set per axis: gyro ×3, accel ×3; tolerance)
+    "random walk at 1 s":
+        (random_walk_coefficient, [ARW_RAD_SQRT_S] * 3 + [VRW_M_S_SQRT_S] * 3, 0.10),
+    "bias-instability floor": (bias_instability, [GYRO_BI_RAD_S] * 3 + [ACCEL_BI_M_S2] * 3, 0.30),
+}  # fmt: skip
 
 
-def test_bias_instability_floor_matches_datasheet(static_hour: tuple[np.ndarray, ...]) -> None:
+@pytest.mark.parametrize("quantity", sorted(DATASHEET))
+def test_allan_readout_matches_datasheet(
+    static_hour: tuple[np.ndarray, ...], quantity: str
+) -> None:
+    readout, expected, atol = DATASHEET[quantity]
     taus, adev, _, _ = static_hour
-    floor = bias_instability(taus, adev)
-    ratio = floor / np.array([GYRO_BI_RAD_S] * 3 + [ACCEL_BI_M_S2] * 3)
-    print("bias-instability ratio measured/set:", np.round(ratio, 4))
-    np.testing.assert_allclose(ratio, 1.0, atol=0.30)
+    ratio = readout(taus, adev) / np.array(expected)
+    print(f"{quantity} ratio measured/set:", np.round(ratio, 4))
+    np.testing.assert_allclose(ratio, 1.0, atol=atol)
+
+
+def test_bias_instability_floor_lies_between_10_s_and_6_min(
+    static_hour: tuple[np.ndarray, ...],
+) -> None:
+    taus, adev, _, _ = static_hour
     tau_min = taus[np.argmin(adev, axis=0)]
     assert np.all(tau_min > 10.0)
     assert np.all(tau_min < 360.0)
