@@ -13,7 +13,7 @@ from typing import Any
 import polars as pl
 
 from impc.report import paper
-from impc.report.tables import METRICS, _pm, aggregate, to_markdown
+from impc.report.tables import METRICS, aggregate, plus_minus, to_markdown
 
 SIM_LABELS = {"ours": "ours", "iris": "RotorPy (Iris)", "hummingbird": "RotorPy (Hummingbird)"}
 _COLS = (METRICS[0], METRICS[2], METRICS[3], METRICS[4], METRICS[1])  # ST, RMSE@ST, SSE, IMU, RMSE
@@ -43,7 +43,7 @@ def _row(r: dict[str, Any], head: dict[str, object]) -> dict[str, object]:
     row["simulator"] = SIM_LABELS.get(str(r["sim"]), str(r["sim"]))
     row["lost"] = f"{r['lost']}/{r['flights']}"
     for col, label, _ in _COLS:
-        row[label] = _pm(r[f"{col}_mean"], r[f"{col}_std"])
+        row[label] = plus_minus(r[f"{col}_mean"], r[f"{col}_std"])
     return row
 
 

@@ -30,7 +30,8 @@ def aggregate(flights: pl.DataFrame) -> pl.DataFrame:
     return flights.group_by("variant", "kind", "level", maintain_order=True).agg(aggs)
 
 
-def _pm(mean: float | None, std: float | None) -> str:
+def plus_minus(mean: float | None, std: float | None) -> str:
+    """``mean ± std`` to three decimals; ``✗`` where there is no mean (no flight held)."""
     if mean is None or (isinstance(mean, float) and math.isnan(mean)):
         return "✗"
     s = 0.0 if std is None or math.isnan(std) else std
@@ -58,10 +59,11 @@ def table1(agg: pl.DataFrame, variants: Sequence[str]) -> pl.DataFrame:
             row: dict[str, object] = {"method": paper.VARIANT_LABELS[v], "initial (°)": deg}
             row["lost"] = "" if c is None else f"{c['lost']}/{c['flights']}"
             for i, (col, label, _) in enumerate((METRICS[0], METRICS[2], METRICS[3], METRICS[4])):
-                row[f"{label} ours"] = "" if c is None else _pm(c[f"{col}_mean"], c[f"{col}_std"])  # type: ignore[arg-type]
+                ours = "" if c is None else plus_minus(c[f"{col}_mean"], c[f"{col}_std"])  # type: ignore[arg-type]
+                row[f"{label} ours"] = ours
                 row[f"{label} paper"] = _paper(ref[i]) if ref else ""
             row["RMSE whole flight (°)"] = (
-                "" if c is None else _pm(c["rmse_deg_mean"], c["rmse_deg_std"])  # type: ignore[arg-type]
+                "" if c is None else plus_minus(c["rmse_deg_mean"], c["rmse_deg_std"])  # type: ignore[arg-type]
             )
             out.append(row)
     return pl.DataFrame(out)
@@ -80,7 +82,7 @@ def table2(agg: pl.DataFrame, variants: Sequence[str], speeds: Sequence[int]) ->
                 for i, (col, label, _) in enumerate(
                     (METRICS[0], METRICS[2], METRICS[3], METRICS[4])
                 ):
-                    ours = "" if c is None else _pm(c[f"{col}_mean"], c[f"{col}_std"])  # type: ignore[arg-type]
+                    ours = "" if c is None else plus_minus(c[f"{col}_mean"], c[f"{col}_std"])  # type: ignore[arg-type]
                     row[f"{kind} {label} ours"] = ours
                     row[f"{kind} {label} paper"] = (
                         "✗" if ref is None else (_paper(ref[i]) if ref else "")
@@ -106,8 +108,8 @@ def claims(agg: pl.DataFrame, ours: str = "impc", base: str = "imu_mpc") -> pl.D
         row: dict[str, object] = {"cell": f"{kind} {level:g}"}
         for col, label in (("sse_deg", "SSE (°)"), ("settling_time_s", "ST (s)")):
             ma, mb = a[f"{col}_mean"], b[f"{col}_mean"]
-            row[f"{label} {paper.VARIANT_LABELS[ours]}"] = _pm(ma, a[f"{col}_std"])  # type: ignore[arg-type]
-            row[f"{label} {paper.VARIANT_LABELS[base]}"] = _pm(mb, b[f"{col}_std"])  # type: ignore[arg-type]
+            row[f"{label} {paper.VARIANT_LABELS[ours]}"] = plus_minus(ma, a[f"{col}_std"])  # type: ignore[arg-type]
+            row[f"{label} {paper.VARIANT_LABELS[base]}"] = plus_minus(mb, b[f"{col}_std"])  # type: ignore[arg-type]
             lost = int(a["lost"]) > int(b["lost"])  # type: ignore[call-overload]
             ok = not lost and (ma is not None and mb is not None and ma <= mb)  # type: ignore[operator]
             row[f"{label} no worse"] = "yes" if ok else "NO"
@@ -155,6 +157,7 @@ __all__ = [
     "METRICS",
     "aggregate",
     "claims",
+    "plus_minus",
     "table1",
     "table2",
     "table3",
