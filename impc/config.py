@@ -1,8 +1,9 @@
 """The config layer at the bottom of the library: strict typed models read from YAML.
 
 The library (ingest sources, scenarios) and the stages (one section of
-``pipeline/params.yaml`` each) share it. Every config is a pydantic model with
-``extra="forbid"``; its field descriptions are the documentation that ``--help`` prints.
+``pipeline/params.yaml`` each) share it. Every config model of the
+project derives from :class:`StrictConfig` (the one idiom: unknown keys are errors, values are
+frozen); its field descriptions are the documentation that ``--help`` prints.
 Unknown keys, wrong types and missing files are :class:`~impc.errors.ConfigError` with a
 one-line message naming the file and the key.
 """
@@ -19,9 +20,14 @@ from impc.errors import ConfigError
 
 
 class StrictConfig(BaseModel):
-    """Base for every config: unknown keys are errors, values are validated on assignment."""
+    """Base for every config model: unknown keys are errors and a built config is frozen.
 
-    model_config = ConfigDict(extra="forbid", validate_assignment=True, frozen=False)
+    Frozen, one choice for all: nothing assigns to a config after validation (a changed copy
+    is ``model_copy(update=...)``, revalidated where it matters), and a frozen model is
+    hashable, so a config can key a cache or a set like the values it replaced.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
 
 
 C = TypeVar("C", bound=BaseModel)
@@ -130,15 +136,17 @@ def load_section(
     """Load ``section`` of ``params_path`` into ``model``, after ``--set`` style overrides.
 
     Overrides are relative to the section (``duration_s=3``) or absolute with the section
-    name first (``generate.duration_s=3``).
+    name first (``generate.duration_s=3``). A dotted ``section`` (``generate.noise``) is a
+    mapping inside a section.
     """
     params_path = Path(params_path)
-    data = read_yaml(params_path)
-    if section not in data:
-        raise ConfigError(f"missing section {section!r}", params_path)
-    sec = data[section]
-    if not isinstance(sec, dict):
-        raise ConfigError(f"section {section!r} is not a mapping", params_path)
+    sec: Any = read_yaml(params_path)
+    for part in section.split("."):
+        if part not in sec:
+            raise ConfigError(f"missing section {section!r}", params_path)
+        sec = sec[part]
+        if not isinstance(sec, dict):
+            raise ConfigError(f"section {section!r} is not a mapping", params_path)
     rel = [o.removeprefix(f"{section}.") for o in overrides or []]
     merged = apply_overrides(sec, rel, params_path)
     return validate(model, merged, params_path, section)

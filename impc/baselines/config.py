@@ -4,15 +4,14 @@ from __future__ import annotations
 
 import math
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
+from impc.config import StrictConfig
 from impc.sim.wind import WindKind
 
 
-class PPOEnvConfig(BaseModel):
+class PPOEnvConfig(StrictConfig):
     """What a training episode looks like and how it is observed, acted on and rewarded."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
     episode_s: float = Field(3.0, gt=0.0, le=60.0, description="episode length, s")
     max_initial_deg: float = Field(
@@ -60,10 +59,8 @@ class PPOEnvConfig(BaseModel):
         return self
 
 
-class PPOTrainConfig(BaseModel):
+class PPOTrainConfig(StrictConfig):
     """PPO training run (unknown keys are errors)."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
     total_timesteps: int = Field(600_000, ge=1, description="env steps (control periods) to train")
     n_envs: int = Field(16, ge=1, description="flights simulated together per rollout step")

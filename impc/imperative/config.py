@@ -11,16 +11,15 @@ from __future__ import annotations
 import math
 from typing import Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
+from impc.config import StrictConfig
 from impc.sensors.noise import ImuNoiseParams
 from impc.sim.config import SimConfig
 
 
-class DenoiserConfig(BaseModel):
+class DenoiserConfig(StrictConfig):
     """Architecture of the denoiser."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
     window: int = Field(10, ge=1, description="IMU samples seen per correction (causal)")
     encoder_width: int = Field(64, ge=1, description="width of the 3 encoder layers")
@@ -33,10 +32,8 @@ class DenoiserConfig(BaseModel):
 Robust = Literal["l2", "squared", "huber", "cauchy"]
 
 
-class LossConfig(BaseModel):
+class LossConfig(StrictConfig):
     """Weights of the upper-level terms (inverse scales) and the robust function ρ."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
     attitude_weight: float = Field(1.0e4, ge=0, description="1/scale of attitude error, 1/rad")
     rate_weight: float = Field(1.0e3, ge=0, description="1/scale of rate error, s/rad")
@@ -66,10 +63,8 @@ _SIM = SimConfig()  # σ of the angular-acceleration noise per physics step, as 
 _SIM_PROCESS = _SIM.attitude_noise_std_rad_s2 * math.sqrt(_SIM.physics_dt_s)
 
 
-class StartRateConfig(BaseModel):
+class StartRateConfig(StrictConfig):
     """Where the prediction's start rate comes from, and the noise the filter assumes."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
     kind: StartRate = Field(
         "kalman", description="kalman (steady-state Kalman rate) | sample (raw gyro at t_k)"
@@ -100,10 +95,8 @@ Objective = Literal["replay", "bilevel"]
 Coupling = Literal["decoupled", "joint"]
 
 
-class TrainerConfig(BaseModel):
+class TrainerConfig(StrictConfig):
     """How to train one variant."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
     variant: Variant = Field("mpc_plus", description="imu_plus | mpc_plus | impc")
     objective: Objective = Field("replay", description="replay (logged u) | bilevel (d-MPC)")
@@ -149,10 +142,8 @@ class TrainerConfig(BaseModel):
         return self.variant != "mpc_plus"
 
 
-class RoundsConfig(BaseModel):
+class RoundsConfig(StrictConfig):
     """How many rounds, what each flies, how long each trains."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
     rounds: int = Field(ge=1, description="fly-then-train rounds")
     iterations_per_round: int = Field(1, ge=1, description="optimiser steps per round")

@@ -5,15 +5,14 @@ Torch-free, like :mod:`impc.imperative.config`, so that ``--help`` names every k
 
 from __future__ import annotations
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
+from impc.config import StrictConfig
 from impc.imperative.config import DenoiserConfig, LossConfig, Robust
 
 
-class EffectivenessConfig(BaseModel):
+class EffectivenessConfig(StrictConfig):
     """How to fit the effectiveness gains (and the initial guess they are compared with)."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
     holdout_fraction: float = Field(0.2, gt=0, lt=1, description="last part held out (time)")
     delay_steps: int = Field(0, ge=0, description="control delay d, control steps")
@@ -28,10 +27,8 @@ class EffectivenessConfig(BaseModel):
     )
 
 
-class RealAttitudeConfig(BaseModel):
+class RealAttitudeConfig(StrictConfig):
     """Held-out attitude RMSE and the supervised denoiser on a log with ground truth."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
     holdout_fraction: float = Field(0.2, gt=0, lt=1, description="last part held out (time)")
     window_samples: int = Field(20, ge=1, description="IMU samples per supervised window")
@@ -49,10 +46,8 @@ def _default_loss() -> LossConfig:
                       robust="squared")  # fmt: skip
 
 
-class RealReplayConfig(BaseModel):
+class RealReplayConfig(StrictConfig):
     """How to train the denoiser with the gains on a real log (replay objective)."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
     enabled: bool = Field(True, description="train the denoiser (False: gains only)")
     seed: int = Field(0, description="seed of the network init")

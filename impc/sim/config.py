@@ -6,6 +6,9 @@ import math
 from dataclasses import dataclass, field
 from enum import StrEnum
 
+from pydantic import Field
+
+from impc.config import StrictConfig
 from impc.sensors.noise import ImuNoiseParams
 from impc.sim.scenario import Scenario
 from impc.sim.wind import AeroParams
@@ -78,6 +81,21 @@ def _ratio(name: str, fast: float, slow: float) -> None:
         raise ValueError(f"{name}: {slow} Hz does not divide {fast} Hz")
 
 
+class NoiseConfig(StrictConfig):
+    """The simulator's noise as a params section (paper §4.1); see docs/SIMULATOR.md.
+
+    Section ``generate.noise`` of ``params.yaml``; ``SimConfig(**noise.model_dump())`` is the
+    simulator it configures (stage ``train_rounds`` flies with the same one).
+    """
+
+    control_noise_std: float = Field(1e-4, ge=0, description="σ added to [T, τ] at 1 kHz")
+    attitude_noise_std_rad_s2: float = Field(
+        8.73e-2, ge=0, description="σ of the 1 kHz angular-acceleration noise, rad/s²"
+    )
+    imu_unit_seed: int = Field(0, description="seed of the IMU unit (fixed turn-on bias part)")
+    noise_free: bool = Field(False, description="switch every noise source off")
+
+
 @dataclass(frozen=True)
 class FlightSpec:
     """One flight to fly: a scenario and its seed (DESIGN §2: one seed per flight)."""
@@ -96,5 +114,6 @@ class ImuSource(StrEnum):
 __all__ = [
     "FlightSpec",
     "ImuSource",
+    "NoiseConfig",
     "SimConfig",
 ]
