@@ -22,7 +22,7 @@ from impc.evaluation.grid import step_runtime_ms
 from impc.evaluation.variants import load
 from impc.sim.config import SimConfig
 from impc.sim.scenario import load_scenario
-from impc.stages.evaluate import load_config
+from impc.stages.eval import load_config
 
 
 def main() -> None:

@@ -37,6 +37,7 @@ from impc.sim.recording import flight_log
 from impc.sim.scenario import load_scenario
 from impc.sim.simulator import SimResult
 from impc.stages import generate
+from impc.stages.sections import Paths
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS = ["tilt_10", "tilt_20", "impulse_10", "step_10"]
@@ -98,8 +99,8 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         print(f"{'executor':<16}{'wall (s)':>10}{'flights/s':>11}{'vs local':>10}")
         for name, ex in runs.items():
-            paths = generate.GeneratePaths(scenarios_dir=ROOT / "pipeline" / "scenarios",
-                                           sim_dir=Path(tmp) / name, executor=ex)  # fmt: skip
+            paths = Paths(scenarios_dir=ROOT / "pipeline" / "scenarios",
+                          sim_dir=Path(tmp) / name, executor=ex)  # fmt: skip
             t0 = time.perf_counter()
             generate.run(cfg, paths, flights=plan)
             wall = time.perf_counter() - t0

@@ -25,9 +25,8 @@ from impc.dynamics.vehicle import VehicleParams
 from impc.imperative.dataset import StepData, load_steps
 from impc.imperative.rounds import RoundsConfig, train_rounds
 from impc.imperative.trainer import TrainerConfig, TrainState, train
-from impc.sim.config import SimConfig
+from impc.sim.config import NoiseConfig, SimConfig
 from impc.sim.scenario import load_scenarios
-from impc.stages.generate import NoiseConfig
 
 PARAMS = Path("pipeline/params.yaml")
 

@@ -37,9 +37,8 @@ from impc.imperative.trainer import TrainerConfig, train
 from impc.io.reader import find_flights, read_flight
 from impc.io.schema import TOPIC_CONTROL, TOPIC_IMU
 from impc.report.paper import TABLE3_LEARNED
-from impc.sim.config import SimConfig
+from impc.sim.config import NoiseConfig, SimConfig
 from impc.sim.scenario import load_scenarios
-from impc.stages.generate import NoiseConfig
 
 SCENARIO_OF_ANGLE = {0: "hover", 10: "tilt_10", 15: "tilt_15", 20: "tilt_20"}
 

@@ -17,7 +17,6 @@ from typing import Any
 
 import polars as pl
 
-from impc.config import load_section
 from impc.control.mpc import MPCConfig
 from impc.dynamics.vehicle import VehicleParams
 from impc.errors import ConfigError, ImpcError
@@ -41,17 +40,17 @@ from impc.scale.shards import shard_indices
 from impc.sim.config import SimConfig
 from impc.sim.scenario import Scenario, load_scenario
 from impc.sim.simulator import SimResult
-from impc.stages.executor import load_executor
-from impc.stages.sections import EvalConfig, EvalPaths
+from impc.stages.sections import EvalConfig, Paths, load_stage
+
+SECTION = "eval"
 
 
-def load_config(params: Path, overrides: list[str] | None = None) -> tuple[EvalConfig, EvalPaths]:
-    """Sections ``eval`` (with overrides), ``paths`` and ``executor``."""
-    cfg = load_section(EvalConfig, params, "eval", overrides)
+def load_config(params: Path, overrides: list[str] | None = None) -> tuple[EvalConfig, Paths]:
+    """Section ``eval`` (with overrides) and :class:`Paths`."""
+    cfg, paths = load_stage(EvalConfig, params, SECTION, overrides)
     if cfg.sweep.speeds_m_s != sorted(cfg.sweep.speeds_m_s) or not cfg.sweep.speeds_m_s:
         raise ConfigError("eval.sweep.speeds_m_s must be a non-empty increasing list", params)
-    paths = load_section(EvalPaths, params, "paths")
-    return cfg, paths.model_copy(update={"executor": load_executor(params)})
+    return cfg, paths
 
 
 def _level(kind: str, sc: Scenario) -> float:
@@ -75,14 +74,14 @@ def plan_cells(cfg: EvalConfig, scenarios_dir: Path) -> list[Cell]:
     return cells
 
 
-def check_models(cfg: EvalConfig, paths: EvalPaths) -> None:
+def check_models(cfg: EvalConfig, paths: Paths) -> None:
     """Raise a one-line error unless every requested variant's model folder exists."""
     for v in cfg.variants:
         model_dir(paths.models_dir, v)
 
 
 def run(
-    cfg: EvalConfig, paths: EvalPaths, progress: Callable[[str, int, int], None] | None = None
+    cfg: EvalConfig, paths: Paths, progress: Callable[[str, int, int], None] | None = None
 ) -> dict[str, Any]:
     """Fly, score and report; return the metrics written to ``metrics.json``."""
     truth = VehicleParams()
@@ -219,4 +218,4 @@ def _report(
     return "\n".join(parts)
 
 
-__all__ = ["EvalConfig", "EvalPaths", "check_models", "load_config", "plan_cells", "run"]
+__all__ = ["SECTION", "EvalConfig", "check_models", "load_config", "plan_cells", "run"]

@@ -1,13 +1,10 @@
-"""Stage ``eval --plant rotorpy``: fly the variants in RotorPy; ``eval --compare``: tables.
+"""Stage ``eval_rotorpy``: fly the variants in RotorPy, an independently written simulator.
 
-Reads section ``eval_rotorpy`` (:class:`EvalRotorPyConfig`), ``paths`` and ``executor``.
-Flying writes
-``<rotorpy_dir>/runs/``: ``flights.csv`` (every RotorPy flight) and ``metrics.json``.
-Comparing reads that and our own ``<reports_dir>/flights.csv`` (stage ``eval``) and writes
-``<rotorpy_dir>/report/``: ``table1_cross``, ``table2_cross``, ``table_dryden`` (.md, .csv),
-``metrics.json`` and ``report.md``. Each folder is built in a temporary one and renamed.
-Two stages, so that neither our ``eval`` nor the RotorPy flights rerun when only the other
-side changes: the comparison (seconds) is all that follows both.
+Reads section ``eval_rotorpy`` (:class:`EvalRotorPyConfig`), ``paths`` and ``executor``;
+writes ``<rotorpy_dir>/runs/``: ``flights.csv`` (every RotorPy flight) and ``metrics.json``,
+built in a temporary folder and renamed. Stage ``report_rotorpy`` tabulates them beside
+ours, so that neither our ``eval`` nor the RotorPy flights rerun when only the other side
+changes: the comparison (seconds) is all that follows both.
 """
 
 from __future__ import annotations
@@ -19,32 +16,28 @@ from typing import Any
 
 import polars as pl
 
-from impc.config import load_section
 from impc.control.mpc import MPCConfig
 from impc.dynamics.vehicle import VehicleParams
 from impc.errors import ConfigError, ImpcError
 from impc.evaluation.grid import Cell
 from impc.evaluation.variants import load, model_dir
 from impc.io.atomic import atomic_dir
-from impc.report.cross_tables import cross_metrics, cross_report, cross_tables
-from impc.report.tables import aggregate, write_table
+from impc.report.tables import aggregate
 from impc.rotorpy.grid import DrydenSpec, fly_rotorpy_cells, on_airframe
 from impc.rotorpy.vehicle import AIRFRAMES, airframe
 from impc.scale.executor import open_executor
 from impc.sim.config import SimConfig
 from impc.sim.scenario import load_scenario
-from impc.stages.executor import load_executor
-from impc.stages.sections import EvalRotorPyConfig, RotorPyPaths
+from impc.stages.sections import EvalRotorPyConfig, Paths, load_stage
 
-RUNS_DIR = "runs"
-REPORT_DIR = "report"
+SECTION = "eval_rotorpy"
 
 
 def load_config(
     params: Path, overrides: list[str] | None = None
-) -> tuple[EvalRotorPyConfig, RotorPyPaths]:
-    """Sections ``eval_rotorpy`` (with overrides) and ``paths``."""
-    cfg = load_section(EvalRotorPyConfig, params, "eval_rotorpy", overrides)
+) -> tuple[EvalRotorPyConfig, Paths]:
+    """Section ``eval_rotorpy`` (with overrides) and :class:`Paths`."""
+    cfg, paths = load_stage(EvalRotorPyConfig, params, SECTION, overrides)
     for name in cfg.airframes:
         if name not in AIRFRAMES:
             raise ConfigError(
@@ -52,8 +45,7 @@ def load_config(
             )
     if not cfg.airframes:
         raise ConfigError("eval_rotorpy.airframes: name at least one airframe", params)
-    paths = load_section(RotorPyPaths, params, "paths")
-    return cfg, paths.model_copy(update={"executor": load_executor(params)})
+    return cfg, paths
 
 
 def plan_cells(
@@ -82,7 +74,7 @@ def plan_cells(
     return cells, dryden_of
 
 
-def check_models(cfg: EvalRotorPyConfig, paths: RotorPyPaths) -> None:
+def check_models(cfg: EvalRotorPyConfig, paths: Paths) -> None:
     """Raise a one-line error unless every requested variant's model folder exists."""
     for v in cfg.variants:
         model_dir(paths.models_dir, v)
@@ -90,7 +82,7 @@ def check_models(cfg: EvalRotorPyConfig, paths: RotorPyPaths) -> None:
 
 def run(
     cfg: EvalRotorPyConfig,
-    paths: RotorPyPaths,
+    paths: Paths,
     progress: Callable[[str, int, int], None] | None = None,
 ) -> dict[str, Any]:
     """Fly every airframe's batch; write ``runs/``; return its metrics."""
@@ -120,7 +112,7 @@ def run(
     if flights.is_empty():
         raise ImpcError("eval_rotorpy: the flight set is empty")
     metrics = _metrics(flights)
-    with atomic_dir(paths.rotorpy_dir / RUNS_DIR) as out:
+    with atomic_dir(paths.rotorpy_runs_dir) as out:
         flights.write_csv(out / "flights.csv")
         (out / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True) + "\n")
     return metrics
@@ -138,43 +130,4 @@ def _metrics(flights: pl.DataFrame) -> dict[str, Any]:
     return out
 
 
-def compare(paths: RotorPyPaths) -> dict[str, Any]:
-    """Tables of RotorPy beside ours; write ``report/``; return its metrics."""
-    ours_path = paths.reports_dir / "flights.csv"
-    rp_path = paths.rotorpy_dir / RUNS_DIR / "flights.csv"
-    for p, cmd in (
-        (ours_path, "impc-pipeline eval"),
-        (rp_path, "impc-pipeline eval --plant rotorpy"),
-    ):
-        if not p.is_file():
-            raise ImpcError(f"missing flights (run: {cmd})", p)
-    try:
-        ours, rp = pl.read_csv(ours_path), pl.read_csv(rp_path)
-    except (pl.exceptions.PolarsError, OSError) as exc:
-        raise ImpcError(f"unreadable flights ({type(exc).__name__})", rp_path) from None
-    for p, df in ((ours_path, ours), (rp_path, rp)):
-        missing = {"variant", "kind", "level", "lost_control"} - set(df.columns)
-        if missing:
-            raise ImpcError(f"flights.csv lacks columns {sorted(missing)}", p)
-    if "airframe" not in rp.columns:
-        raise ImpcError("flights.csv lacks column 'airframe'", rp_path)
-    t1, t2, td = cross_tables(ours, rp)
-    metrics = cross_metrics(ours, rp)
-    with atomic_dir(paths.rotorpy_dir / REPORT_DIR) as out:
-        write_table(t1, out / "table1_cross")
-        write_table(t2, out / "table2_cross")
-        write_table(td, out / "table_dryden")
-        (out / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True) + "\n")
-        (out / "report.md").write_text(cross_report(t1, t2, td, rp), encoding="utf-8")
-    return metrics
-
-
-__all__ = [
-    "EvalRotorPyConfig",
-    "RotorPyPaths",
-    "check_models",
-    "compare",
-    "load_config",
-    "plan_cells",
-    "run",
-]
+__all__ = ["SECTION", "EvalRotorPyConfig", "check_models", "load_config", "plan_cells", "run"]

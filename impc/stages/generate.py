@@ -20,7 +20,6 @@ import numpy as np
 import polars as pl
 
 import impc
-from impc.config import load_section
 from impc.control.mpc import MPCConfig
 from impc.dynamics.vehicle import VehicleParams
 from impc.errors import ConfigError
@@ -34,12 +33,9 @@ from impc.scale.shards import shard_indices
 from impc.sim.config import FlightSpec, SimConfig
 from impc.sim.recording import flight_log
 from impc.sim.scenario import Scenario, load_scenarios
-from impc.stages.executor import load_executor
-from impc.stages.sections import (
-    GenerateConfig,
-    GeneratePaths,
-    SplitConfig,
-)
+from impc.stages.sections import GenerateConfig, Paths, SplitConfig, load_stage
+
+SECTION = "generate"
 
 SPLITS = ("train", "test")
 INDEX_FILE = "flights.parquet"
@@ -55,15 +51,9 @@ class PlannedFlight:
     seed: int
 
 
-def load_config(
-    params: Path, overrides: list[str] | None = None
-) -> tuple[GenerateConfig, GeneratePaths]:
-    """Sections ``generate`` (with overrides), ``paths`` and ``executor`` of ``params``."""
-    paths = load_section(GeneratePaths, params, "paths")
-    return (
-        load_section(GenerateConfig, params, "generate", overrides),
-        paths.model_copy(update={"executor": load_executor(params)}),
-    )
+def load_config(params: Path, overrides: list[str] | None = None) -> tuple[GenerateConfig, Paths]:
+    """Section ``generate`` (with overrides) and :class:`Paths` of ``params``."""
+    return load_stage(GenerateConfig, params, SECTION, overrides)
 
 
 def flight_seed(stage_seed: int, split: str, index: int) -> int:
@@ -103,7 +93,7 @@ def _vehicle_dict(v: VehicleParams) -> dict[str, Any]:
 
 def run(
     cfg: GenerateConfig,
-    paths: GeneratePaths,
+    paths: Paths,
     progress: Callable[[int, int], None] | None = None,
     flights: list[PlannedFlight] | None = None,
 ) -> pl.DataFrame:
@@ -212,8 +202,8 @@ def summarise(index: pl.DataFrame) -> pl.DataFrame:
 
 
 __all__ = [
+    "SECTION",
     "GenerateConfig",
-    "GeneratePaths",
     "PlannedFlight",
     "flight_seed",
     "load_config",

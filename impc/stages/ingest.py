@@ -1,7 +1,7 @@
 """Stage ``ingest``: real logs listed in ``sources.yaml`` -> ``<real_dir>/<source>/`` flights.
 
-Reads section ``ingest`` (:class:`IngestConfig`) and section ``paths``
-(:class:`IngestPaths`; other stages' keys there are ignored) of ``pipeline/params.yaml``.
+Reads section ``ingest`` (:class:`IngestConfig`) and section ``paths`` (:class:`Paths`) of
+``pipeline/params.yaml``.
 Every selected source is read and checked before anything is written, so a bad source
 leaves no output at all; each flight folder is then written atomically by
 :func:`impc.io.writer.write_flight`.
@@ -11,22 +11,22 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from impc.config import load_section, read_yaml, validate
+from impc.config import read_yaml, validate
 from impc.errors import ConfigError
 from impc.ingest.convert import ingest_source
 from impc.ingest.sources import QualityConfig, Selection, SourceConfig, SourcesFile
 from impc.io.flight import FlightLog
 from impc.io.writer import write_flight
-from impc.stages.sections import IngestConfig, IngestPaths
+from impc.stages.sections import IngestConfig, Paths, load_stage
+
+SECTION = "ingest"
 
 
 def load_config(
     params_path: Path, overrides: list[str] | None = None
-) -> tuple[IngestConfig, IngestPaths]:
+) -> tuple[IngestConfig, Paths]:
     """Load sections ``ingest`` (with ``--set`` overrides) and ``paths``."""
-    cfg = load_section(IngestConfig, params_path, "ingest", overrides)
-    paths = load_section(IngestPaths, params_path, "paths")
-    return cfg, paths
+    return load_stage(IngestConfig, params_path, SECTION, overrides)
 
 
 def load_sources(path: Path) -> SourcesFile:
@@ -57,7 +57,7 @@ def ingest_all(
     return [out for out, _ in flights]
 
 
-def run(config: IngestConfig, paths: IngestPaths, root: Path) -> list[Path]:
+def run(config: IngestConfig, paths: Paths, root: Path) -> list[Path]:
     """Run the stage: every source of ``paths.sources_file`` (or ``config.only``).
 
     Args:
@@ -124,8 +124,8 @@ def ingest_file(
 
 
 __all__ = [
+    "SECTION",
     "IngestConfig",
-    "IngestPaths",
     "ingest_all",
     "ingest_file",
     "load_config",

@@ -1,23 +1,93 @@
-"""The sections of ``pipeline/params.yaml``: one typed model per stage, plus its ``paths`` keys.
+"""The sections of ``pipeline/params.yaml``: one typed model per stage, ``paths`` and the loaders.
 
-Plain pydantic models on the config layer (:mod:`impc.config`); importing this module
-imports neither torch nor numba nor the simulator, so the command line builds every
-``--help`` from these field descriptions at once. Each stage module re-exports its models.
+Command, DVC stage, params section and stage module share one name (``train_ppo``: command
+``train-ppo``, stage ``train_ppo``, section ``train_ppo``, module ``impc.stages.train_ppo``).
+Every stage reads its section with :func:`load_stage` (its model, :class:`Paths` and the
+``executor`` section); no stage defines a paths model or a loader of its own. Plain pydantic
+models on the config layer (:mod:`impc.config`); importing this module imports neither torch
+nor numba nor the simulator, so the command line builds every ``--help`` from these field
+descriptions at once.
 """
 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TypeVar
 
-from pydantic import BaseModel, ConfigDict, Field, PositiveInt, model_validator
+from pydantic import BaseModel, Field, PositiveInt, model_validator
 
-from impc.config import StrictConfig
+from impc.baselines.config import PPOTrainConfig
+from impc.config import StrictConfig, load_section, read_yaml
+from impc.errors import ConfigError
 from impc.evaluation.names import Variant
 from impc.imperative.config import RoundsConfig, TrainerConfig
 from impc.ingest.sources import QualityConfig
 from impc.reallog.config import EffectivenessConfig, RealAttitudeConfig, RealReplayConfig
 from impc.scale.config import ExecutorConfig
-from impc.sim.config import ImuSource
+from impc.sim.config import ImuSource, NoiseConfig
+
+C = TypeVar("C", bound=BaseModel)
+
+PATHS = "paths"
+EXECUTOR = "executor"
+
+# --- paths and executor: the top-level sections every stage shares
+
+
+class Paths(StrictConfig):
+    """Section ``paths`` of ``params.yaml`` (relative to the repo root), every key of it.
+
+    A key left out of a params file is the repo's layout (the default). ``executor`` is not
+    a key of ``paths``: :func:`load_paths` fills it from the top-level section ``executor``
+    (where a stage flies its shards; docs/SCALE.md).
+    """
+
+    scenarios_dir: Path = Field(Path("pipeline/scenarios"), description="scenario YAML files")
+    sources_file: Path = Field(Path("pipeline/sources.yaml"), description="the real logs")
+    samples_dir: Path = Field(Path("datasets/samples"), description="the sample real logs")
+    sim_dir: Path = Field(Path("datasets/sim"), description="generate's flights")
+    real_dir: Path = Field(Path("datasets/real"), description="ingested real flights")
+    models_dir: Path = Field(Path("datasets/models"), description="trained models")
+    reports_dir: Path = Field(Path("datasets/reports"), description="eval's report")
+    rotorpy_dir: Path = Field(
+        Path("datasets/rotorpy"), description="eval_rotorpy (runs/), report_rotorpy (report/)"
+    )
+    executor: ExecutorConfig = Field(
+        default_factory=ExecutorConfig, description="from section executor (not a paths key)"
+    )
+
+    @property
+    def rotorpy_runs_dir(self) -> Path:
+        """Stage ``eval_rotorpy``'s output: RotorPy's flights."""
+        return self.rotorpy_dir / "runs"
+
+    @property
+    def rotorpy_report_dir(self) -> Path:
+        """Stage ``report_rotorpy``'s output: RotorPy beside ours."""
+        return self.rotorpy_dir / "report"
+
+
+def load_executor(params: Path) -> ExecutorConfig:
+    """Section ``executor`` of ``params`` (absent: local, today's single-process path)."""
+    if EXECUTOR not in read_yaml(params):
+        return ExecutorConfig()
+    return load_section(ExecutorConfig, params, EXECUTOR)
+
+
+def load_paths(params: Path) -> Paths:
+    """Section ``paths`` of ``params``, with ``executor`` from the section of that name."""
+    paths = load_section(Paths, params, PATHS)
+    if EXECUTOR in paths.model_fields_set:
+        raise ConfigError(f"unknown config key '{PATHS}.{EXECUTOR}'", params)
+    return paths.model_copy(update={EXECUTOR: load_executor(params)})
+
+
+def load_stage(
+    model: type[C], params: Path, section: str, overrides: list[str] | None = None
+) -> tuple[C, Paths]:
+    """A stage's config: its ``section`` (after ``--set`` overrides) and :class:`Paths`."""
+    return load_section(model, params, section, overrides), load_paths(params)
+
 
 # --- ingest
 
@@ -33,15 +103,6 @@ class IngestConfig(StrictConfig):
         False,
         description="refuse every damaged source (as if each had strict: true in sources.yaml)",
     )
-
-
-class IngestPaths(BaseModel):
-    """The keys of section ``paths`` this stage uses (paths relative to the repo root)."""
-
-    model_config = ConfigDict(extra="ignore")
-
-    sources_file: Path = Field(description="the list of real logs, e.g. pipeline/sources.yaml")
-    real_dir: Path = Field(description="output root of ingested flights, e.g. datasets/real")
 
 
 # --- generate
@@ -79,17 +140,6 @@ class ControllerConfig(StrictConfig):
     dt_s: float = Field(0.02, gt=0, description="MPC step, s (the control period)")
 
 
-class NoiseConfig(StrictConfig):
-    """Simulator noise (paper §4.1); see docs/SIMULATOR.md."""
-
-    control_noise_std: float = Field(1e-4, ge=0, description="σ added to [T, τ] at 1 kHz")
-    attitude_noise_std_rad_s2: float = Field(
-        8.73e-2, ge=0, description="σ of the 1 kHz angular-acceleration noise, rad/s²"
-    )
-    imu_unit_seed: int = Field(0, description="seed of the IMU unit (fixed turn-on bias part)")
-    noise_free: bool = Field(False, description="switch every noise source off")
-
-
 class GenerateConfig(StrictConfig):
     """Section ``generate`` of ``params.yaml``."""
 
@@ -99,16 +149,6 @@ class GenerateConfig(StrictConfig):
     noise: NoiseConfig = Field(default_factory=NoiseConfig)
     train: SplitConfig
     test: SplitConfig
-
-
-class GeneratePaths(BaseModel):
-    """The keys of section ``paths`` this stage uses, and where it flies (``executor``)."""
-
-    model_config = ConfigDict(extra="ignore")
-
-    scenarios_dir: Path
-    sim_dir: Path
-    executor: ExecutorConfig = Field(default_factory=ExecutorConfig)
 
 
 # --- train
@@ -121,15 +161,6 @@ class TrainStageConfig(StrictConfig):
     trainer: TrainerConfig = Field(default_factory=TrainerConfig)
 
 
-class TrainPaths(BaseModel):
-    """The keys of section ``paths`` this stage uses."""
-
-    model_config = ConfigDict(extra="ignore")
-
-    sim_dir: Path
-    models_dir: Path
-
-
 # --- train_rounds
 
 
@@ -138,16 +169,6 @@ class TrainRoundsConfig(StrictConfig):
 
     rounds: RoundsConfig
     trainer: TrainerConfig = Field(default_factory=TrainerConfig)
-
-
-class RoundsPaths(BaseModel):
-    """The keys of section ``paths`` this stage uses, and where it flies (``executor``)."""
-
-    model_config = ConfigDict(extra="ignore")
-
-    scenarios_dir: Path
-    models_dir: Path
-    executor: ExecutorConfig = Field(default_factory=ExecutorConfig)
 
 
 # --- train_real
@@ -173,27 +194,10 @@ class TrainRealConfig(StrictConfig):
         return self
 
 
-class TrainRealPaths(BaseModel):
-    """The keys of section ``paths`` this stage uses."""
-
-    model_config = ConfigDict(extra="ignore")
-
-    real_dir: Path
-    models_dir: Path
+# --- train_ppo: PPOTrainConfig (impc.baselines.config)
 
 
-# --- train_ppo
-
-
-class PPOPaths(BaseModel):
-    """The keys of section ``paths`` this stage uses."""
-
-    model_config = ConfigDict(extra="ignore")
-
-    models_dir: Path
-
-
-# --- evaluate
+# --- eval
 
 
 class SweepConfig(StrictConfig):
@@ -224,18 +228,7 @@ class EvalConfig(StrictConfig):
     sweep: SweepConfig
 
 
-class EvalPaths(BaseModel):
-    """The keys of section ``paths`` this stage uses, and where it flies (``executor``)."""
-
-    model_config = ConfigDict(extra="ignore")
-
-    scenarios_dir: Path
-    models_dir: Path
-    reports_dir: Path
-    executor: ExecutorConfig = Field(default_factory=ExecutorConfig)
-
-
-# --- evaluate_rotorpy
+# --- eval_rotorpy
 
 
 class DrydenConfig(StrictConfig):
@@ -262,37 +255,24 @@ class EvalRotorPyConfig(StrictConfig):
     dryden: DrydenConfig
 
 
-class RotorPyPaths(BaseModel):
-    """The keys of section ``paths`` this stage uses."""
-
-    model_config = ConfigDict(extra="ignore")
-
-    scenarios_dir: Path
-    models_dir: Path
-    reports_dir: Path
-    rotorpy_dir: Path
-    executor: ExecutorConfig = Field(default_factory=ExecutorConfig)
-
-
 __all__ = [
+    "EXECUTOR",
+    "PATHS",
     "ControllerConfig",
     "DrydenConfig",
     "EvalConfig",
-    "EvalPaths",
     "EvalRotorPyConfig",
     "GenerateConfig",
-    "GeneratePaths",
     "IngestConfig",
-    "IngestPaths",
     "NoiseConfig",
-    "PPOPaths",
-    "RotorPyPaths",
-    "RoundsPaths",
+    "PPOTrainConfig",
+    "Paths",
     "SplitConfig",
     "SweepConfig",
-    "TrainPaths",
     "TrainRealConfig",
-    "TrainRealPaths",
     "TrainRoundsConfig",
     "TrainStageConfig",
+    "load_executor",
+    "load_paths",
+    "load_stage",
 ]

@@ -1,4 +1,4 @@
-"""Stage ``train --variant effectiveness``: real logs, replay objective (and ground truth).
+"""Stage ``train_real``: real logs, replay objective (and ground truth).
 
 Real PX4 logs carry normalised thrust and torque setpoints whose physical scales are unknown
 (ingest records that). For every source of ``sources`` this stage
@@ -32,7 +32,6 @@ from typing import Any
 import torch
 from safetensors.torch import save_file
 
-from impc.config import load_section
 from impc.imperative.denoiser import ImuDenoiser
 from impc.io.atomic import atomic_dir
 from impc.io.reader import read_flight
@@ -44,21 +43,17 @@ from impc.reallog.attitude import (
 )
 from impc.reallog.effectiveness import fit_report
 from impc.reallog.replay import replay_data, replay_report, train_replay
-from impc.stages.sections import TrainRealConfig, TrainRealPaths
+from impc.stages.sections import Paths, TrainRealConfig, load_stage
 
+SECTION = "train_real"
 OUT_NAME = "effectiveness"
 Tick = Callable[[int, int, dict[str, float]], None]
 TaskFactory = Callable[[str, int], Tick]
 
 
-def load_config(
-    params: Path, overrides: list[str] | None = None
-) -> tuple[TrainRealConfig, TrainRealPaths]:
-    """Sections ``train_real`` (with overrides) and ``paths``."""
-    return (
-        load_section(TrainRealConfig, params, "train_real", overrides),
-        load_section(TrainRealPaths, params, "paths"),
-    )
+def load_config(params: Path, overrides: list[str] | None = None) -> tuple[TrainRealConfig, Paths]:
+    """Section ``train_real`` (with overrides) and :class:`Paths`."""
+    return load_stage(TrainRealConfig, params, SECTION, overrides)
 
 
 @contextmanager
@@ -106,7 +101,7 @@ def _summary(rep: dict[str, Any]) -> dict[str, object]:
 
 
 def run(
-    cfg: TrainRealConfig, paths: TrainRealPaths, progress: TaskFactory | None = None
+    cfg: TrainRealConfig, paths: Paths, progress: TaskFactory | None = None
 ) -> dict[str, dict[str, object]]:
     """Fit every source; write the reports and weights atomically; return the reports.
 
@@ -160,4 +155,4 @@ def run(
     return reports
 
 
-__all__ = ["TrainRealConfig", "TrainRealPaths", "load_config", "run"]
+__all__ = ["OUT_NAME", "SECTION", "TrainRealConfig", "load_config", "run"]

@@ -1,9 +1,10 @@
-"""Stage ``train --rounds``: on-policy rounds of fly-then-train (:mod:`impc.imperative.rounds`).
+"""Stage ``train_rounds``: on-policy rounds of fly-then-train (:mod:`impc.imperative.rounds`).
 
 Reads section ``train_rounds`` (:class:`TrainRoundsConfig`), ``generate.noise`` (the rounds
 fly with the simulator settings the logged data had) and ``paths``; writes atomically
 ``<models_dir>/rounds_<variant>/``: what :mod:`impc.stages.train` writes for a variant
-(weights, ``learned_params.json``, ``config.json``, ``curves.csv``/``.png``) plus
+(weights, ``learned_params.json``, ``config.json``, ``curves.csv``/``.png``, written by
+:mod:`impc.imperative.outputs`) plus
 ``rounds.csv``, one row per round: the mass and principal inertia flown and their errors.
 A partial run resumes from ``<models_dir>/.checkpoints/rounds_<variant>.pt`` (written after
 every round, the rounds table inside the same file; one of another config is discarded).
@@ -18,12 +19,12 @@ import shutil
 from collections.abc import Callable
 from pathlib import Path
 
-from pydantic import BaseModel, ConfigDict, Field
 from safetensors.torch import save_file
 
 from impc.config import load_section
 from impc.dynamics.vehicle import VehicleParams
 from impc.imperative.checkpoint import StaleCheckpointError, load_checkpoint, save_checkpoint
+from impc.imperative.outputs import summary, tensors, write_curves
 from impc.imperative.rounds import (
     believed_vehicle,
     fly_steps,
@@ -34,27 +35,19 @@ from impc.imperative.rounds import (
 from impc.imperative.trainer import TrainState, make_state
 from impc.io.atomic import atomic_dir
 from impc.scale.executor import open_executor
-from impc.sim.config import SimConfig
+from impc.sim.config import NoiseConfig, SimConfig
 from impc.sim.scenario import load_scenarios
-from impc.stages.executor import load_executor
-from impc.stages.sections import NoiseConfig, RoundsPaths, TrainRoundsConfig
-from impc.stages.train import summary, tensors, write_curves
+from impc.stages.sections import Paths, TrainRoundsConfig, load_stage
+
+SECTION = "train_rounds"
 
 
 def load_config(
     params: Path, overrides: list[str] | None = None
-) -> tuple[TrainRoundsConfig, NoiseConfig, RoundsPaths]:
-    """Sections ``train_rounds`` (with overrides), ``generate.noise``, ``paths``, ``executor``."""
-    cfg = load_section(TrainRoundsConfig, params, "train_rounds", overrides)
-    gen = load_section(_GenerateNoise, params, "generate")
-    paths = load_section(RoundsPaths, params, "paths")
-    return cfg, gen.noise, paths.model_copy(update={"executor": load_executor(params)})
-
-
-class _GenerateNoise(BaseModel):
-    model_config = ConfigDict(extra="ignore")
-
-    noise: NoiseConfig = Field(default_factory=NoiseConfig)
+) -> tuple[TrainRoundsConfig, NoiseConfig, Paths]:
+    """Section ``train_rounds`` (with overrides), ``generate.noise`` and :class:`Paths`."""
+    cfg, paths = load_stage(TrainRoundsConfig, params, SECTION, overrides)
+    return cfg, load_section(NoiseConfig, params, "generate.noise"), paths
 
 
 def _vehicle_row(r: int, flown: VehicleParams, truth: VehicleParams) -> dict[str, float]:
@@ -75,7 +68,7 @@ def _csv(rows: list[dict[str, float]]) -> str:
 def run(
     cfg: TrainRoundsConfig,
     noise: NoiseConfig,
-    paths: RoundsPaths,
+    paths: Paths,
     progress: Callable[[int, int, dict[str, float]], None] | None = None,
 ) -> Path:
     """Run every round and write the outputs; return the output folder."""
@@ -126,4 +119,4 @@ def run(
     return paths.models_dir / name
 
 
-__all__ = ["RoundsPaths", "TrainRoundsConfig", "load_config", "run"]
+__all__ = ["SECTION", "TrainRoundsConfig", "load_config", "run"]
