@@ -16,8 +16,13 @@ stages:
       - impc/metrics
       - impc/stages/generate.py
       - impc/stages/sections.py
-      - impc/stages/executor.py
       - impc/scale
+      - impc/baselines/config.py
+      - impc/errors.py
+      - impc/evaluation/names.py
+      - impc/imperative/config.py
+      - impc/ingest/sources.py
+      - impc/reallog/config.py
       - impc/config.py
       - impc/__init__.py
       - impc/runtime.py
@@ -38,6 +43,17 @@ stages:
       - impc/io
       - impc/stages/ingest.py
       - impc/stages/sections.py
+      - impc/baselines/config.py
+      - impc/dynamics
+      - impc/errors.py
+      - impc/evaluation/names.py
+      - impc/imperative/config.py
+      - impc/reallog/config.py
+      - impc/scale/config.py
+      - impc/sensors
+      - impc/sim/config.py
+      - impc/sim/scenario.py
+      - impc/sim/wind.py
       - impc/config.py
       - impc/__init__.py
       - impc/runtime.py
@@ -63,6 +79,16 @@ stages:
         - impc/report
         - impc/stages/train.py
         - impc/stages/sections.py
+        - impc/baselines/config.py
+        - impc/errors.py
+        - impc/evaluation/names.py
+        - impc/ingest/sources.py
+        - impc/reallog/config.py
+        - impc/scale/config.py
+        - impc/sensors
+        - impc/sim/config.py
+        - impc/sim/scenario.py
+        - impc/sim/wind.py
         - impc/config.py
         - impc/__init__.py
         - impc/runtime.py
@@ -75,7 +101,7 @@ stages:
         - ${paths.models_dir}/${item}
 
   train_rounds:
-    cmd: impc-pipeline train --rounds --params pipeline/params.yaml
+    cmd: impc-pipeline train-rounds --params pipeline/params.yaml
     deps:
       - ${paths.scenarios_dir}
       - impc/imperative
@@ -87,10 +113,14 @@ stages:
       - impc/report
       - impc/stages/train_rounds.py
       - impc/stages/sections.py
-      - impc/stages/executor.py
       - impc/scale
-      - impc/stages/train.py
-      - impc/stages/generate.py
+      - impc/baselines/config.py
+      - impc/errors.py
+      - impc/evaluation/names.py
+      - impc/ingest/sources.py
+      - impc/io
+      - impc/metrics
+      - impc/reallog/config.py
       - impc/config.py
       - impc/__init__.py
       - impc/runtime.py
@@ -104,22 +134,30 @@ stages:
       - ${paths.models_dir}/rounds_${train_rounds.trainer.variant}
 
   train_real:
-    cmd: impc-pipeline train --variant effectiveness --params pipeline/params.yaml
+    cmd: impc-pipeline train-real --params pipeline/params.yaml
     deps:
       - ${paths.real_dir}
       - impc/reallog/effectiveness.py
       - impc/reallog/steps.py
       - impc/reallog/replay.py
       - impc/reallog/attitude.py
-      - impc/imperative/denoiser.py
-      - impc/imperative/objectives.py
-      - impc/imperative/config.py
       - impc/reallog/config.py
       - impc/estimation
       - impc/dynamics
       - impc/io
       - impc/stages/train_real.py
       - impc/stages/sections.py
+      - impc/baselines/config.py
+      - impc/control
+      - impc/errors.py
+      - impc/evaluation/names.py
+      - impc/imperative
+      - impc/ingest/sources.py
+      - impc/scale/config.py
+      - impc/sensors
+      - impc/sim/config.py
+      - impc/sim/scenario.py
+      - impc/sim/wind.py
       - impc/config.py
       - impc/__init__.py
       - impc/runtime.py
@@ -132,7 +170,7 @@ stages:
       - ${paths.models_dir}/effectiveness
 
   train_ppo:
-    cmd: impc-pipeline train --variant ppo --params pipeline/params.yaml
+    cmd: impc-pipeline train-ppo --params pipeline/params.yaml
     deps:
       - impc/baselines
       - impc/sim
@@ -141,12 +179,19 @@ stages:
       - impc/estimation
       - impc/stages/train_ppo.py
       - impc/stages/sections.py
+      - impc/errors.py
+      - impc/evaluation/names.py
+      - impc/imperative/config.py
+      - impc/ingest/sources.py
+      - impc/io
+      - impc/reallog/config.py
+      - impc/scale/config.py
       - impc/config.py
       - impc/__init__.py
       - impc/runtime.py
     params:
       - pipeline/params.yaml:
-          - ppo
+          - train_ppo
           - paths.models_dir
     outs:
       - ${paths.models_dir}/ppo
@@ -166,10 +211,16 @@ stages:
       - impc/imperative
       - impc/baselines
       - impc/metrics
-      - impc/stages/evaluate.py
+      - impc/stages/eval.py
       - impc/stages/sections.py
-      - impc/stages/executor.py
       - impc/scale
+      - impc/dynamics
+      - impc/errors.py
+      - impc/estimation
+      - impc/ingest/sources.py
+      - impc/io
+      - impc/reallog/config.py
+      - impc/sensors
       - impc/config.py
       - impc/__init__.py
       - impc/runtime.py
@@ -183,7 +234,7 @@ stages:
       - ${paths.reports_dir}
 
   eval_rotorpy:
-    cmd: impc-pipeline eval --plant rotorpy --params pipeline/params.yaml
+    cmd: impc-pipeline eval-rotorpy --params pipeline/params.yaml
     deps:
       - ${paths.scenarios_dir}
       - ${paths.models_dir}/imu_plus
@@ -200,12 +251,14 @@ stages:
       - impc/imperative
       - impc/baselines
       - impc/metrics
-      - impc/report/tables.py
-      - impc/io/atomic.py
-      - impc/stages/evaluate_rotorpy.py
+      - impc/stages/eval_rotorpy.py
       - impc/stages/sections.py
-      - impc/stages/executor.py
       - impc/scale
+      - impc/errors.py
+      - impc/ingest/sources.py
+      - impc/io
+      - impc/reallog/config.py
+      - impc/report
       - impc/config.py
       - impc/__init__.py
       - impc/runtime.py
@@ -219,13 +272,26 @@ stages:
       - ${paths.rotorpy_dir}/runs
 
   report_rotorpy:
-    cmd: impc-pipeline eval --compare --params pipeline/params.yaml
+    cmd: impc-pipeline report-rotorpy --params pipeline/params.yaml
     deps:
       - ${paths.reports_dir}/flights.csv
       - ${paths.rotorpy_dir}/runs/flights.csv
       - impc/report
-      - impc/stages/evaluate_rotorpy.py
+      - impc/stages/report_rotorpy.py
       - impc/stages/sections.py
+      - impc/baselines/config.py
+      - impc/dynamics
+      - impc/errors.py
+      - impc/evaluation/names.py
+      - impc/imperative/config.py
+      - impc/ingest/sources.py
+      - impc/io
+      - impc/reallog/config.py
+      - impc/scale/config.py
+      - impc/sensors
+      - impc/sim/config.py
+      - impc/sim/scenario.py
+      - impc/sim/wind.py
       - impc/config.py
       - impc/__init__.py
       - impc/runtime.py

@@ -11,7 +11,7 @@ import typer
 from typer.core import TyperCommand
 
 import impc
-from impc.errors import ImpcError
+from impc.errors import ConfigError, ImpcError
 
 P = ParamSpec("P")
 R = TypeVar("R")
@@ -101,7 +101,6 @@ def ingest(
     ] = None,
 ) -> None:
     """Ingest real logs (ROS 1/2 bags, PX4 ULogs) into flight folders."""
-    from impc.errors import ConfigError
     from impc.stages import ingest as stage
 
     if file is None:
@@ -121,18 +120,11 @@ def ingest(
 
 def _progress() -> Any:
     """A rich progress bar with elapsed and remaining time."""
-    from rich.progress import (
-        BarColumn,
-        MofNCompleteColumn,
-        Progress,
-        TextColumn,
-        TimeElapsedColumn,
-        TimeRemainingColumn,
-    )  # fmt: skip
+    from rich import progress as rp
 
-    return Progress(
-        TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-        TimeElapsedColumn(), TimeRemainingColumn(),
+    return rp.Progress(
+        rp.TextColumn("[bold]{task.description}"), rp.BarColumn(), rp.MofNCompleteColumn(),
+        rp.TimeElapsedColumn(), rp.TimeRemainingColumn(),
     )  # fmt: skip
 
 
@@ -173,164 +165,181 @@ def generate(
     Console().print(table)
 
 
-@app.command(
-    "eval", cls=_config_keys(("EvalConfig", "eval"), ("EvalRotorPyConfig", "eval_rotorpy"))
-)
-@user_errors
-def evaluate(
-    params: Annotated[Path, PARAMS_OPT] = Path("pipeline/params.yaml"),
-    set_: Annotated[list[str] | None, SET_OPT] = None,
-    plant: Annotated[
-        str, typer.Option(help="ours (section eval) or rotorpy (section eval_rotorpy)")
-    ] = "ours",
-    compare: Annotated[
-        bool, typer.Option(help="only tabulate RotorPy's flights beside ours (no flying)")
-    ] = False,
-) -> None:
-    """Fly every variant through the paper's scenarios; write tables, figures and a report.
-
-    Writes paths.reports_dir/ (metrics.json, table*.md/csv, *.png, report.md); with
-    --plant rotorpy paths.rotorpy_dir/runs/ (RotorPy's flights); with --compare
-    paths.rotorpy_dir/report/ (RotorPy beside ours).
-    """
-    from rich.console import Console
-
-    from impc.errors import ConfigError
-
-    if plant not in ("ours", "rotorpy"):
-        raise ConfigError(f"--plant: expected ours or rotorpy, got {plant!r}")
-    if compare or plant == "rotorpy":
-        _evaluate_rotorpy(params, set_ or [], compare)
-        return
-    from impc.stages import evaluate as stage
-
-    cfg, paths = stage.load_config(params, set_ or [])
-    stage.plan_cells(cfg, paths.scenarios_dir)  # validates before anything is shown
-    stage.check_models(cfg, paths)
-    with _progress() as bar:
-        task = bar.add_task("eval", total=None)
-
-        def tick(name: str, done: int, total: int) -> None:
-            bar.update(task, description=f"eval {name} (control steps)", completed=done,
-                       total=total)  # fmt: skip
-
-        stage.run(cfg, paths, tick)
-    report = paths.reports_dir / "report.md"
-    Console().print(f"report: {report}")
+MOVED_VARIANTS = {
+    "ppo": "train-ppo",
+    "effectiveness": "train-real",
+}  # train --variant V: own command
 
 
-def _evaluate_rotorpy(params: Path, overrides: list[str], compare: bool) -> None:
-    """``eval --plant rotorpy`` (fly) or ``eval --compare`` (tabulate)."""
-    from rich.console import Console
-
-    from impc.errors import ConfigError
-    from impc.stages import evaluate_rotorpy as stage
-
-    if compare:
-        from impc.config import load_section
-
-        paths = load_section(stage.RotorPyPaths, params, "paths")
-        stage.compare(paths)
-        Console().print(f"report: {paths.rotorpy_dir / stage.REPORT_DIR / 'report.md'}")
-        return
-    try:
-        import rotorpy  # noqa: F401
-    except ImportError:
-        raise ConfigError("--plant rotorpy needs RotorPy (pip install -e '.[dev]')") from None
-    cfg, paths = stage.load_config(params, overrides)
-    stage.plan_cells(cfg, paths.scenarios_dir)
-    stage.check_models(cfg, paths)
-    with _progress() as bar:
-        task = bar.add_task("eval rotorpy", total=None)
-
-        def tick(name: str, done: int, total: int) -> None:
-            bar.update(task, description=f"eval rotorpy {name} (control steps)",
-                       completed=done, total=total)  # fmt: skip
-
-        stage.run(cfg, paths, tick)
-    Console().print(f"flights: {paths.rotorpy_dir / stage.RUNS_DIR / 'flights.csv'}")
+def moved(flag: str, command: str) -> ConfigError:
+    """The one-line error of a removed flag: it names the command that replaced it."""
+    return ConfigError(f"{flag} is now its own command: impc-pipeline {command}")
 
 
-@app.command(cls=_config_keys(("TrainStageConfig", "train"), ("TrainRoundsConfig", "train_rounds")))
+def _train_tick(bar: Any, task: Any, label: Callable[[int, dict[str, float], str], str]) -> Any:
+    """Progress callback of a bi-level training; ``label(done, row, errors)`` describes it."""
+
+    def tick(done: int, total: int, row: dict[str, float]) -> None:
+        errs = " ".join(f"{k[:-4]} {100 * v:+.2f}%" for k, v in row.items() if k.endswith("_err"))
+        bar.update(task, completed=done, total=total, description=label(done, row, errs))
+
+    return tick
+
+
+def _fly_tick(bar: Any, task: Any, label: str) -> Callable[[str, int, int], None]:
+    """Progress callback of an evaluation: the variant or airframe flying, shards done."""
+
+    def tick(name: str, done: int, total: int) -> None:
+        bar.update(task, description=f"{label} {name} (control steps)", completed=done,
+                   total=total)  # fmt: skip
+
+    return tick
+
+
+@app.command(cls=_config_keys(("TrainStageConfig", "train")))
 @user_errors
 def train(
-    variant: Annotated[
-        str, typer.Option(help="imu_plus, mpc_plus, impc, ppo or effectiveness (real logs)")
-    ] = "mpc_plus",
+    variant: Annotated[str, typer.Option(help="imu_plus, mpc_plus or impc")] = "mpc_plus",
     objective: Annotated[
         str | None, typer.Option(help="bilevel or replay (default: train.trainer.objective)")
     ] = None,
     params: Annotated[Path, PARAMS_OPT] = Path("pipeline/params.yaml"),
     set_: Annotated[list[str] | None, SET_OPT] = None,
-    rounds: Annotated[
-        bool,
-        typer.Option(
-            "--rounds",
-            help="on-policy rounds: fly with the current belief, train, repeat; everything "
-            "from section train_rounds (--variant/--objective are not used; --set applies to it)",
-        ),
-    ] = False,
+    rounds: Annotated[bool, typer.Option("--rounds", hidden=True)] = False,
 ) -> None:
-    """Learn a variant from the logged flights; writes paths.models_dir/<variant>/."""
-    from impc.errors import ConfigError
-    from impc.stages import train as stage
-
+    """Learn a bi-level variant from the logged flights; writes paths.models_dir/<variant>/."""
     if rounds:
-        _train_rounds(params, set_ or [])
-        return
-
-    if variant == "effectiveness":
-        from impc.stages import train_real
-
-        rcfg, rpaths = train_real.load_config(params, set_ or [])
-        for name, rep in train_real.run(rcfg, rpaths).items():
-            ini, fit = rep["heldout_initial"], rep["heldout_fitted"]
-            typer.echo(f"{name}: held-out one-step errors, initial guess -> fitted: {ini} -> {fit}")
-        return
-    if variant == "ppo":
-        from impc.stages import train_ppo
-
-        pcfg, ppaths = train_ppo.load_config(params, set_ or [])
-        res = train_ppo.run(pcfg, ppaths)
-        typer.echo(
-            f"wrote {res.out_dir}: {res.env_steps} env steps in {res.wall_s:.1f} s, reached its "
-            f"final reward after {res.steps_to_final} steps ({res.wall_s_to_final:.1f} s)"
-        )
-        return
+        raise moved("train --rounds", "train-rounds")
+    if variant in MOVED_VARIANTS:
+        raise moved(f"train --variant {variant}", MOVED_VARIANTS[variant])
     if variant not in ("imu_plus", "mpc_plus", "impc"):
-        raise ConfigError(f"--variant must be imu_plus, mpc_plus, impc or ppo, got {variant!r}")
+        raise ConfigError(f"--variant must be imu_plus, mpc_plus or impc, got {variant!r}")
     if objective not in (None, "bilevel", "replay"):
         raise ConfigError(f"--objective must be bilevel or replay, got {objective!r}")
+    from impc.stages import train as stage
+
     cfg, paths = stage.load_config(params, set_ or [], variant, objective)  # type: ignore[arg-type]
     with _progress() as bar:
         task = bar.add_task(f"train {variant}", total=cfg.trainer.iterations)
-
-        def tick(done: int, total: int, row: dict[str, float]) -> None:
-            errs = " ".join(
-                f"{k[:-4]} {100 * v:+.2f}%" for k, v in row.items() if k.endswith("_err")
-            )
-            desc = f"train {variant} loss {row['loss']:.4g} {errs}"
-            bar.update(task, completed=done, total=total, description=desc)
-
+        tick = _train_tick(bar, task, lambda _, r, e: f"train {variant} loss {r['loss']:.4g} {e}")
         out = stage.run(cfg, paths, tick)
     typer.echo(f"wrote {out}")
 
 
-def _train_rounds(params: Path, overrides: list[str]) -> None:
+@app.command("train-rounds", cls=_config_keys(("TrainRoundsConfig", "train_rounds")))
+@user_errors
+def train_rounds(
+    params: Annotated[Path, PARAMS_OPT] = Path("pipeline/params.yaml"),
+    set_: Annotated[list[str] | None, SET_OPT] = None,
+) -> None:
+    """On-policy rounds: fly with the current belief, train, repeat (bi-level objective).
+
+    Writes paths.models_dir/rounds_<variant>/; flies with generate.noise.
+    """
     from impc.stages import train_rounds as stage
 
-    cfg, noise, paths = stage.load_config(params, overrides)
+    cfg, noise, paths = stage.load_config(params, set_ or [])
     with _progress() as bar:
         task = bar.add_task("rounds", total=cfg.rounds.rounds)
-
-        def tick(done: int, total: int, row: dict[str, float]) -> None:
-            errs = " ".join(
-                f"{k[:-4]} {100 * v:+.2f}%" for k, v in row.items() if k.endswith("_err")
-            )
-            bar.update(task, completed=done, total=total, description=f"round {done} {errs}")
-
-        out = stage.run(cfg, noise, paths, tick)
+        out = stage.run(cfg, noise, paths, _train_tick(bar, task, lambda d, _, e: f"round {d} {e}"))
     typer.echo(f"wrote {out}")
+
+
+@app.command("train-real", cls=_config_keys(("TrainRealConfig", "train_real")))
+@user_errors
+def train_real(
+    params: Annotated[Path, PARAMS_OPT] = Path("pipeline/params.yaml"),
+    set_: Annotated[list[str] | None, SET_OPT] = None,
+) -> None:
+    """Fit gains and denoiser on the ingested real logs; writes paths.models_dir/effectiveness/."""
+    from impc.stages import train_real as stage
+
+    cfg, paths = stage.load_config(params, set_ or [])
+    for name, rep in stage.run(cfg, paths).items():
+        ini, fit = rep["heldout_initial"], rep["heldout_fitted"]
+        typer.echo(f"{name}: held-out one-step errors, initial guess -> fitted: {ini} -> {fit}")
+
+
+@app.command("train-ppo", cls=_config_keys(("PPOTrainConfig", "train_ppo")))
+@user_errors
+def train_ppo(
+    params: Annotated[Path, PARAMS_OPT] = Path("pipeline/params.yaml"),
+    set_: Annotated[list[str] | None, SET_OPT] = None,
+) -> None:
+    """Train the PPO baseline on the simulator; writes paths.models_dir/ppo/."""
+    from impc.stages import train_ppo as stage
+
+    cfg, paths = stage.load_config(params, set_ or [])
+    res = stage.run(cfg, paths)
+    typer.echo(
+        f"wrote {res.out_dir}: {res.env_steps} env steps in {res.wall_s:.1f} s, reached its "
+        f"final reward after {res.steps_to_final} steps ({res.wall_s_to_final:.1f} s)"
+    )
+
+
+@app.command("eval", cls=_config_keys(("EvalConfig", "eval")))
+@user_errors
+def evaluate(
+    params: Annotated[Path, PARAMS_OPT] = Path("pipeline/params.yaml"),
+    set_: Annotated[list[str] | None, SET_OPT] = None,
+    plant: Annotated[str | None, typer.Option(hidden=True)] = None,
+    compare: Annotated[bool, typer.Option("--compare", hidden=True)] = False,
+) -> None:
+    """Fly every variant through the paper's scenarios; write tables, figures and a report.
+
+    Writes paths.reports_dir/ (metrics.json, table*.md/csv, *.png, report.md).
+    """
+    from rich.console import Console
+
+    if plant is not None:
+        raise moved("eval --plant", "eval-rotorpy")
+    if compare:
+        raise moved("eval --compare", "report-rotorpy")
+    from impc.stages import eval as stage
+
+    cfg, paths = stage.load_config(params, set_ or [])
+    stage.plan_cells(cfg, paths.scenarios_dir)  # validates before anything is shown
+    stage.check_models(cfg, paths)
+    with _progress() as bar:
+        stage.run(cfg, paths, _fly_tick(bar, bar.add_task("eval", total=None), "eval"))
+    Console().print(f"report: {paths.reports_dir / 'report.md'}")
+
+
+@app.command("eval-rotorpy", cls=_config_keys(("EvalRotorPyConfig", "eval_rotorpy")))
+@user_errors
+def eval_rotorpy(
+    params: Annotated[Path, PARAMS_OPT] = Path("pipeline/params.yaml"),
+    set_: Annotated[list[str] | None, SET_OPT] = None,
+) -> None:
+    """Fly the variants in RotorPy; writes paths.rotorpy_dir/runs/ (RotorPy's flights)."""
+    from rich.console import Console
+
+    try:
+        import rotorpy  # noqa: F401
+    except ImportError:
+        raise ConfigError("eval-rotorpy needs RotorPy (pip install -e '.[dev]')") from None
+    from impc.stages import eval_rotorpy as stage
+
+    cfg, paths = stage.load_config(params, set_ or [])
+    stage.plan_cells(cfg, paths.scenarios_dir)
+    stage.check_models(cfg, paths)
+    with _progress() as bar:
+        task = bar.add_task("eval rotorpy", total=None)
+        stage.run(cfg, paths, _fly_tick(bar, task, "eval rotorpy"))
+    Console().print(f"flights: {paths.rotorpy_runs_dir / 'flights.csv'}")
+
+
+@app.command("report-rotorpy")
+@user_errors
+def report_rotorpy(params: Annotated[Path, PARAMS_OPT] = Path("pipeline/params.yaml")) -> None:
+    """Tabulate RotorPy's flights beside ours (no flying); writes paths.rotorpy_dir/report/."""
+    from rich.console import Console
+
+    from impc.stages import report_rotorpy as stage
+
+    paths = stage.load_config(params)
+    stage.run(paths)
+    Console().print(f"report: {paths.rotorpy_report_dir / 'report.md'}")
 
 
 @app.command()
@@ -352,7 +361,6 @@ def simulate(
     from rich.console import Console
     from rich.table import Table
 
-    from impc.errors import ConfigError
     from impc.stages import simulate as stage
 
     try:

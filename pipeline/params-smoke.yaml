@@ -55,7 +55,7 @@ train_real:
   effectiveness: {holdout_fraction: 0.2, delay_steps: 0, thrust_offset: false}
   replay: {iterations: 3, pairs_per_batch: 256, denoiser: {encoder_width: 16, decoder_width: 16}}
   attitude: {iterations: 3, denoiser: {encoder_width: 16, decoder_width: 16}}
-ppo:
+train_ppo:
   total_timesteps: 4800
   n_envs: 16
   seed: 0

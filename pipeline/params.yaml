@@ -9,9 +9,9 @@ paths:
   real_dir: datasets/real
   models_dir: datasets/models
   reports_dir: datasets/reports
-  rotorpy_dir: datasets/rotorpy   # eval_rotorpy: runs/ (RotorPy flights), report/ (beside ours)
+  rotorpy_dir: datasets/rotorpy   # eval_rotorpy: runs/ (RotorPy flights); report_rotorpy: report/ (beside ours)
 
-executor:                 # where generate, eval, eval --plant rotorpy and train --rounds fly (docs/SCALE.md);
+executor:                 # where generate, eval, eval_rotorpy and train_rounds fly (docs/SCALE.md);
   kind: local             # never changes the outputs. local: this process, no Ray | ray: each shard a Ray task
   address: auto           # ray: auto (the `ray start` cluster here) | host:port | ray://host:port | null (embedded)
   num_cpus: 1             # ray: CPUs reserved per shard task
@@ -87,7 +87,7 @@ train:
       accel_scale_m_s2: 0.1
       covariance_head: false
 
-train_rounds:             # `impc-pipeline train --rounds`: on-policy rounds, the bi-level objective
+train_rounds:             # `impc-pipeline train-rounds`: on-policy rounds, the bi-level objective
   rounds:                 # (docs/TRAINING.md "On-policy rounds")
     rounds: 120
     iterations_per_round: 1   # the paper's online scheme; more per round breaks first_order
@@ -115,7 +115,7 @@ train_rounds:             # `impc-pipeline train --rounds`: on-policy rounds, th
       robust: cauchy
       huber_delta: 2.0
 
-train_real:               # `impc-pipeline train --variant effectiveness`: real PX4 logs (replay)
+train_real:               # `impc-pipeline train-real`: real PX4 logs (replay)
   sources: [px4_real_flight_stabilized, px4_sitl_mission_groundtruth]
   attitude_sources: [px4_sitl_mission_groundtruth]   # have /ground_truth: attitude RMSE
   effectiveness:
@@ -138,7 +138,7 @@ train_real:               # `impc-pipeline train --variant effectiveness`: real 
     lr_network: 1.0e-3
     denoiser: {window: 10, encoder_width: 32, decoder_width: 32}
 
-ppo:                      # `impc-pipeline train --variant ppo`: RL baseline on the simulator
+train_ppo:                # `impc-pipeline train-ppo`: RL baseline on the simulator
   total_timesteps: 600000
   n_envs: 16
   seed: 0
@@ -160,7 +160,7 @@ eval:
     step: step_10
     speeds_m_s: [10, 15, 20, 25, 30, 35, 40, 45, 50, 60]
 
-eval_rotorpy:             # `impc-pipeline eval --plant rotorpy`: the variants in RotorPy (docs/ROTORPY.md)
+eval_rotorpy:             # `impc-pipeline eval-rotorpy`: the variants in RotorPy (docs/ROTORPY.md)
   seed: 4242              # = eval.seed (flight seeds follow the cell's index in the grid)
   seeds_per_cell: 10
   variants: [imu_mpc, imu_plus_mpc, imu_mpc_plus, impc, ppo]

@@ -18,7 +18,8 @@ from impc.config import load_section
 from impc.errors import ImpcError, LogError
 from impc.ingest.frames import vec_frd_to_flu
 from impc.io.reader import read_flight
-from impc.stages.ingest import IngestConfig, IngestPaths, ingest_file, load_sources, run
+from impc.stages.ingest import IngestConfig, ingest_file, load_sources, run
+from impc.stages.sections import Paths
 
 REPO = Path(__file__).resolve().parents[2]
 REAL = REPO / "datasets" / "samples"
@@ -29,7 +30,7 @@ ULOGS = ["px4_real_flight_stabilized", "px4_sitl_mission_groundtruth", "px4_hand
 def ingested(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Run the stage on the repo's sources.yaml into a temporary real_dir."""
     out = tmp_path_factory.mktemp("real")
-    paths = IngestPaths(sources_file=Path("pipeline/sources.yaml"), real_dir=out)
+    paths = Paths(sources_file=Path("pipeline/sources.yaml"), real_dir=out)
     written = run(IngestConfig(), paths, REPO)
     assert [p.name for p in written] == [*ULOGS, "ros1_husky_imu"]
     return out

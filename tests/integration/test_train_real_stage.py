@@ -7,7 +7,8 @@ from pathlib import Path
 import pytest
 
 from impc.errors import LogError
-from impc.stages.train_real import TrainRealConfig, TrainRealPaths, run
+from impc.stages.sections import Paths
+from impc.stages.train_real import TrainRealConfig, run
 
 SITL = "px4_sitl_mission_groundtruth"
 SMALL = {"encoder_width": 8, "decoder_width": 8}
@@ -28,7 +29,7 @@ def _quiet(_description: str, _total: int):  # type: ignore[no-untyped-def]
 def test_sitl_report_and_bytes(ingested_samples: Path, tmp_path: Path) -> None:
     outs = []
     for k in range(2):
-        paths = TrainRealPaths(real_dir=ingested_samples, models_dir=tmp_path / str(k))
+        paths = Paths(real_dir=ingested_samples, models_dir=tmp_path / str(k))
         reps = run(_cfg([SITL]), paths, _quiet)
         outs.append(paths.models_dir / "effectiveness")
     rep = reps[SITL]
@@ -55,7 +56,7 @@ def test_attitude_source_without_ground_truth(ingested_samples: Path, tmp_path: 
     cfg = _cfg([real]).model_copy(update={"replay": _cfg([]).replay.model_copy(
         update={"enabled": False})})  # fmt: skip
     with pytest.raises(LogError, match=f"^{real}: no ground truth for the attitude RMSE"):
-        run(cfg, TrainRealPaths(real_dir=ingested_samples, models_dir=tmp_path), _quiet)
+        run(cfg, Paths(real_dir=ingested_samples, models_dir=tmp_path), _quiet)
     assert not (tmp_path / "effectiveness").exists()
 
 

@@ -1,4 +1,5 @@
-"""Stage ``train --rounds``: outputs, the belief each round flies, resume, same bytes."""
+"""Stage ``train_rounds`` (``train-rounds``): outputs, the belief each round flies, resume,
+same bytes."""
 
 from __future__ import annotations
 
@@ -44,7 +45,7 @@ def _digest(folder: Path) -> dict[str, str]:
 @pytest.fixture(scope="module")
 def first(tmp_path_factory: pytest.TempPathFactory) -> Path:
     root = tmp_path_factory.mktemp("rounds")
-    res = CliRunner().invoke(app, ["train", "--rounds", "--params", str(_params(root, "a"))])
+    res = CliRunner().invoke(app, ["train-rounds", "--params", str(_params(root, "a"))])
     assert res.exit_code == 0, res.output
     return root / "a" / "rounds_mpc_plus"
 
@@ -82,7 +83,7 @@ def test_interrupted_run_resumes_to_the_same_bytes(first: Path, tmp_path: Path) 
 def test_unknown_key_is_a_one_line_error(tmp_path: Path) -> None:
     params = _params(tmp_path, "c")
     res = CliRunner().invoke(
-        app, ["train", "--rounds", "--params", str(params), "--set", "rounds.round=2"]
+        app, ["train-rounds", "--params", str(params), "--set", "rounds.round=2"]
     )
     assert res.exit_code != 0
     errors = [ln for ln in res.output.splitlines() if ln.startswith("error:")]

@@ -161,14 +161,15 @@ def test_renamed_field(sound: tuple[bytes, FlightLog], tmp_path: Path) -> None:
 def test_ingest_strict_applies_to_every_source(samples_dir: Path, tmp_path: Path) -> None:
     """``ingest.strict: true`` refuses a damaged source listed without ``strict``; off, the
     same run writes the flight."""
-    from impc.stages.ingest import IngestConfig, IngestPaths, run
+    from impc.stages.ingest import IngestConfig, run
+    from impc.stages.sections import Paths
 
     raw = (samples_dir / LOG).read_bytes()
     (tmp_path / "cut.ulg").write_bytes(raw[: len(raw) - 100])
     (tmp_path / "sources.yaml").write_text(
         "sources:\n  - {name: cut, file: cut.ulg, kind: ulog}\n", encoding="utf-8"
     )
-    paths = IngestPaths(sources_file=Path("sources.yaml"), real_dir=Path("real"))
+    paths = Paths(sources_file=Path("sources.yaml"), real_dir=Path("real"))
     with pytest.raises(LogError, match="truncated ULog: the last message is cut off"):
         run(IngestConfig(strict=True), paths, tmp_path)
     assert not (tmp_path / "real").exists()

@@ -13,7 +13,9 @@ from torch import Tensor
 from impc.dynamics.vehicle import VehicleParams
 from impc.errors import ConfigError
 from impc.rotorpy.grid import StackedController, stacked_estimator, transfer
-from impc.stages import evaluate_rotorpy as stage
+from impc.stages import eval_rotorpy as stage
+from impc.stages import report_rotorpy
+from impc.stages.sections import Paths
 
 ROOT = Path(__file__).resolve().parents[3]
 
@@ -91,7 +93,7 @@ def test_stage_config_plans_the_cells_and_rejects_bad_values(tmp_path: Path) -> 
 
 
 def test_compare_names_the_missing_flights(tmp_path: Path) -> None:
-    paths = stage.RotorPyPaths(scenarios_dir=tmp_path, models_dir=tmp_path,
+    paths = Paths(scenarios_dir=tmp_path, models_dir=tmp_path,
                                reports_dir=tmp_path / "r", rotorpy_dir=tmp_path / "rp")  # fmt: skip
     with pytest.raises(Exception, match=r"missing flights \(run: impc-pipeline eval\)"):
-        stage.compare(paths)
+        report_rotorpy.run(paths)

@@ -14,7 +14,7 @@ import yaml
 
 from impc.errors import ConfigError, ImpcError
 from impc.scale.config import ExecutorConfig
-from impc.stages.executor import load_executor
+from impc.stages.sections import load_executor
 
 
 def _params(tmp_path: Path, data: dict[str, object]) -> Path:
@@ -54,7 +54,7 @@ def test_bad_executor_is_a_one_line_config_error(
 def test_the_local_path_never_imports_ray(tmp_path: Path) -> None:
     code = (
         "import sys\n"
-        "from impc.stages import generate, evaluate, evaluate_rotorpy, train_rounds\n"
+        "from impc.stages import generate, eval, eval_rotorpy, train_rounds\n"
         "from impc.scale.executor import open_executor\n"
         "from impc.scale.config import ExecutorConfig\n"
         "with open_executor(ExecutorConfig()) as ex:\n"
