@@ -1,7 +1,7 @@
 """Training time: PPO (on the simulator) vs iMPC (offline from logs), same machine, same run.
 
 The paper reports PPO needing 221 % more training time than iMPC. Here both are trained on
-their pipeline defaults (``pipeline/params.yaml``: section ``ppo``, and section ``train``
+their pipeline defaults (``pipeline/params.yaml``: section ``train_ppo``, and section ``train``
 with ``--variant impc`` on the flights in ``paths.sim_dir/train``, which must exist: run
 ``impc-pipeline generate`` first); printed: wall time, environment steps (PPO) or logged
 steps (iMPC), the time each needed to reach its final performance, and the ratio.
