@@ -36,7 +36,7 @@ from torch import Tensor, nn
 
 from impc.control import MPC, MPCConfig
 from impc.control.cost import CostWeights
-from impc.control.fast_ilqr import PARALLEL_MIN_BATCH
+from impc.control.ilqr.numba_backend import PARALLEL_MIN_BATCH
 from impc.control.model import make_rigid_body, step, step_jacobians
 from impc.dynamics.mixer import mixer_matrix
 from impc.dynamics.quadrotor import rk4_step

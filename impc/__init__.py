@@ -11,9 +11,10 @@ __version__ = "0.1.0"
 # Modules whose kernels numba compiles with ``cache=True``.
 _NUMBA_SOURCES = (
     "sim/rigid_body.py",
-    "control/fast_model.py",
-    "control/fast_riccati.py",
-    "control/fast_ilqr.py",
+    "control/ilqr/numba_model.py",
+    "control/ilqr/numba_riccati.py",
+    "control/ilqr/numba_settings.py",
+    "control/ilqr/numba_backend.py",
     "estimation/strapdown_fast.py",
 )
 

@@ -2,9 +2,8 @@
 implicit gradients."""
 
 from impc.control.cost import CostWeights
-from impc.control.gradients import GradMode
-from impc.control.ilqr import ILQRConfig
 from impc.control.mpc import MPC, MPCConfig, MPCSolution, hover_reference
+from impc.control.settings import GradMode, ILQRConfig
 
 __all__ = [
     "MPC",

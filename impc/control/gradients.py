@@ -24,30 +24,18 @@ independent of the iteration count.
 
 from __future__ import annotations
 
-import enum
 from collections.abc import Callable
 from typing import Any
 
 import torch
 from torch import Tensor
 
-from impc.control.ilqr import ILQRConfig, SolveResult, linearise, solve
-from impc.control.model import step
+from impc.control.ilqr.result import SolveResult
+from impc.control.ilqr.riccati import backward_pass
+from impc.control.ilqr.torch_backend import linearise
+from impc.control.model import step, step_jacobians
 from impc.control.problem import OCPData, OCPStatic, build_problem, stage_gradients, to_wrench
-from impc.control.riccati import backward_pass
-
-
-class GradMode(enum.Enum):
-    """How gradients flow from the MPC solution to its inputs."""
-
-    ONE_STEP = "one_step"
-    """One extra differentiable iLQR pass at the fixed point (PyPose, the paper)."""
-    K_STEP = "k_step"
-    """k differentiable passes from the fixed point (truncated fixed-point series)."""
-    UNROLL = "unroll"
-    """Every iteration of the solve replayed differentiably (memory ∝ iterations)."""
-    IMPLICIT = "implicit"
-    """Implicit differentiation of the KKT conditions by one adjoint LQR."""
+from impc.control.settings import GradMode, ILQRConfig
 
 
 def _mv(M: Tensor, v: Tensor) -> Tensor:
@@ -153,19 +141,10 @@ def implicit_vjp(
 
 
 def _step_jac(prob: Any, x: Tensor, v: Tensor) -> tuple[Tensor, Tensor, Tensor]:
-    from impc.control.model import step_jacobians
-
     result: tuple[Tensor, Tensor, Tensor] = step_jacobians(
         x[:-1], to_wrench(v, prob.mix), prob.body
     )
     return result
-
-
-def torch_solve(
-    data: OCPData, static: OCPStatic, v_init: Tensor, config: ILQRConfig
-) -> SolveResult:
-    """The torch iLQR solve of one batch of problems (the reference backend)."""
-    return solve(build_problem(data, static), v_init, config)
 
 
 class ImplicitMPC(torch.autograd.Function):
@@ -200,4 +179,4 @@ class ImplicitMPC(torch.autograd.Function):
         return (None, None, None, None, None, None, *grads)
 
 
-__all__ = ["GradMode", "ImplicitMPC", "dynamics_curvature", "implicit_vjp", "torch_solve"]
+__all__ = ["GradMode", "ImplicitMPC", "dynamics_curvature", "implicit_vjp"]

@@ -10,7 +10,9 @@ Same mathematics as :mod:`impc.dynamics.quadrotor` (paper eq. (dyn)),
 discretised with classical RK4, :math:`x_{k+1} = F(x_k, u_k)`. The reference functions solve
 with :math:`J` at every call; here :math:`m^{-1}` and :math:`J^{-1}` live in a
 :class:`RigidBody` built once per solve, which removes the per-step ``linalg`` calls from the
-solver's inner loops (tests hold both against ``quadrotor.rk4_jacobians`` to 1e-12).
+solver's inner loops. This is the torch reference model of the solver: the numba kernels
+(:mod:`impc.control.ilqr.numba_model`) are held to it to 1e-13, and it is held to
+:func:`impc.dynamics.quadrotor.rk4_step` (values 1e-12, Jacobians against ``jacrev``).
 
 Parameters broadcast from the right against the batch: with ``inv_mass`` of shape (B,) the
 state may be (B, 12), (N, B, 12) or (A, N, B, 12) -- the solver is time-major for this reason.

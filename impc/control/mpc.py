@@ -24,16 +24,17 @@ import torch
 from torch import Tensor, nn
 
 from impc.control.cost import MU_DIM, CostWeights
-from impc.control.fast_ilqr import numba_solve
-from impc.control.gradients import GradMode, ImplicitMPC, torch_solve
-from impc.control.ilqr import ILQRConfig, SolveResult, gn_step, solve
+from impc.control.gradients import ImplicitMPC
+from impc.control.ilqr.backend import BACKENDS, Backend, select_backend
+from impc.control.ilqr.result import SolveResult
+from impc.control.ilqr.torch_backend import gn_step, solve
 from impc.control.problem import OCPData, OCPStatic, build_problem, rollout, to_wrench
+from impc.control.settings import GradMode, ILQRConfig
 from impc.dynamics.mixer import mixer_matrix
 from impc.dynamics.vehicle import VehicleParams
 from impc.errors import ImpcError
 
 LimitMode = Literal["rotor", "wrench", "none"]
-Backend = Literal["auto", "torch", "numba"]
 
 
 @dataclass(frozen=True)
@@ -53,9 +54,10 @@ class MPCConfig:
         exact_hessian: ``GradMode.IMPLICIT`` keeps the dynamics curvature in the adjoint.
         warm_start: start from the previous call's solution shifted by one step.
         solver: iLQR settings.
-        backend: solve phase: ``"numba"`` (:mod:`impc.control.fast_ilqr`, float64 CPU, no
-            gradient or ``GradMode.IMPLICIT``), ``"torch"`` (:mod:`impc.control.ilqr`, any
-            dtype/device, every grad mode) or ``"auto"`` (numba where it applies, else torch).
+        backend: solve phase: ``"numba"`` (float64 CPU, no gradient or
+            ``GradMode.IMPLICIT``), ``"torch"`` (any dtype/device, every grad mode) or
+            ``"auto"`` (numba where it applies, else torch):
+            :func:`impc.control.ilqr.backend.select_backend`.
     """
 
     horizon: int = 20
@@ -309,27 +311,14 @@ class MPC(nn.Module):
         out: Tensor = v_ref.transpose(0, 1).contiguous()
         return out
 
-    def _use_numba(self, v_init: Tensor, needs_grad: bool) -> bool:
-        backend = self.config.backend
-        if backend == "torch":
-            return False
-        applies = v_init.dtype == torch.float64 and v_init.device.type == "cpu"
-        applies = applies and (not needs_grad or self.config.grad_mode is GradMode.IMPLICIT)
-        if backend == "numba" and not applies:
-            raise ValueError(
-                "MPCConfig.backend='numba' needs float64 CPU tensors and, with gradients, "
-                f"grad_mode=IMPLICIT (got {v_init.dtype}, {v_init.device.type}, "
-                f"{self.config.grad_mode.name}); use backend='auto' or 'torch'"
-            )
-        return applies
-
     def _solve(
         self, data: OCPData, static: OCPStatic, v_init: Tensor
     ) -> tuple[Tensor, Tensor, SolveResult]:
         cfg = self.config
         mode = cfg.grad_mode
         needs_grad = torch.is_grad_enabled() and any(t.requires_grad for t in data)
-        solver = numba_solve if self._use_numba(v_init, needs_grad) else torch_solve
+        name = select_backend(cfg.backend, v_init.dtype, v_init.device, needs_grad, mode)
+        solver = BACKENDS[name]
         if not needs_grad:
             with torch.no_grad():
                 res = solver(data, static, v_init, cfg.solver)

@@ -1,21 +1,17 @@
-r"""Box-constrained iLQR of :func:`impc.control.ilqr.solve` as one numba kernel (float64, CPU).
+r"""Box-constrained iLQR of :func:`.torch_backend.solve` as one numba kernel (float64, CPU).
 
-The same algorithm step for step: RK4 model and analytic Jacobians
-(:mod:`impc.control.fast_model`), the control-limited Riccati pass with the projected-Newton
-box QP of :mod:`impc.control.box_qp` (same warm start, tolerances, step lengths and clamped-set
-rule), feedback on the free set, Levenberg–Marquardt λ schedule, line search α = 1 then the
+The same algorithm step for step: RK4 model and analytic Jacobians (:mod:`.numba_model`),
+the control-limited Riccati pass with the projected-Newton box QP of :mod:`.box_qp` (same
+warm start, clamped-set rule and settings, packed by :func:`.numba_settings.pack_settings`),
+feedback on the free set, Levenberg–Marquardt λ schedule, line search α = 1 then the
 fallback list with the same Armijo test, the per-problem convergence test and iteration cap.
 The torch solver spends its time in per-op overhead at small batch; here each problem is
 solved independently with scratch of its own — on numba's threads (``prange``) for batches
 of ``PARALLEL_MIN_BATCH`` or more, one after the other below — so a problem solved in a
 batch equals it solved alone, bit for bit, on any thread.
 
-Differences from the torch solver, all outside converged operation: ``side`` of a problem
-is the clamped set of its own last backward pass (the torch batch keeps re-running the
-backward pass of converged problems, with λ growing, until the whole batch stops); a stage
-whose Q_vv + λI is not positive definite aborts the backward pass (``ok`` False, step
-rejected, no QP warm start next time) where torch continues with an invalid factor.
-``iterations`` is the largest over the batch, as in torch.
+Where it differs from the torch solver (never in converged operation) is listed once, in
+:data:`impc.control.ilqr.backend.DIFFERENCES`.
 
 Only the solve phase lives here; gradients stay in torch (``ImplicitMPC`` takes
 :func:`numba_solve` as its solver and runs the implicit adjoint of
@@ -30,16 +26,25 @@ import torch
 from numba import njit, prange
 from torch import Tensor
 
-from impc.control.box_qp import _STEPS as QP_STEPS
-from impc.control.fast_model import JAC_ROWS, step, step_jacobians
-from impc.control.fast_riccati import WORK_ROWS, backward, nanmax
-from impc.control.ilqr import _ALPHAS_FALLBACK, ILQRConfig, SolveResult
+from impc.control.ilqr import numba_settings as ks
+from impc.control.ilqr.numba_model import JAC_ROWS, step, step_jacobians
+from impc.control.ilqr.numba_riccati import WORK_ROWS, backward, nanmax
+from impc.control.ilqr.result import SolveResult
 from impc.control.problem import OCPData, OCPStatic, Problem, build_problem
+from impc.control.settings import ILQRConfig
 
 F64 = npt.NDArray[np.float64]
 I8 = npt.NDArray[np.int8]
 NX, NU, NV = 12, 4, 16
 Body = tuple[float, F64, F64, float, float]  # (1/m, J, J⁻¹, g, dt)
+# Kernel arguments of a batch (all batch-major): the problem data, the bodies, the packed
+# settings (numba_settings.pack_settings) and the outputs.
+Data = tuple[F64, F64, F64, F64, F64, F64, F64, F64, F64, F64, F64]
+# (x_init, C, c, nu_ref, C_N, c_N, x_ref_N, mix, lower, upper, v_init)
+Bodies = tuple[F64, F64, F64, float, float]  # (1/m (B,), J, J⁻¹, g, dt)
+Params = tuple[F64, F64, F64]  # (scalars, alphas, qp_steps)
+Out = tuple[F64, F64, I8, F64, npt.NDArray[np.bool_], npt.NDArray[np.int64]]
+# (x, v, side, cost, converged, iterations)
 # Smallest batch solved on several threads: below it, waking the threads (tens of µs,
 # far more on a loaded machine) costs more than the solve (~0.25 ms per problem).
 PARALLEL_MIN_BATCH = 8
@@ -134,21 +139,23 @@ def _linearise(x: F64, v: F64, mix: F64, body: Body, Fxv: F64, Fxu: F64, u: F64,
 @njit(cache=True, error_model="numpy")
 def _solve_one(
     x_init: F64, C: F64, c: F64, nu_ref: F64, C_N: F64, c_N: F64, x_ref_N: F64, mix: F64,
-    lower: F64, upper: F64, body: Body, v_init: F64, settings: F64, alphas: F64, qp_steps: F64,
+    lower: F64, upper: F64, body: Body, v_init: F64, params: Params,
     x: F64, v: F64, side: I8,
 ) -> tuple[float, bool, int]:  # fmt: skip
-    """:func:`ilqr.solve` for one problem; writes x (N+1, 12), v (N, 4), side (N, 4).
+    """:func:`ilqr.torch_backend.solve` for one problem; writes x (N+1, 12), v (N, 4), side.
 
-    ``settings`` = (max_iterations, tol_step, reg_init, reg_min, reg_max, reg_factor,
-    armijo); ``alphas`` = (1, fallback step lengths...).
+    ``params`` = (scalars, alphas, qp_steps) of :func:`numba_settings.pack_settings`; the
+    alphas are (1, fallback step lengths...).
 
     Returns:
         ``(cost, converged, iterations)``.
     """
+    settings, alphas, qp_steps = params
     N = nu_ref.shape[0]
-    max_it, tol = int(settings[0]), settings[1]
-    reg, reg_min, reg_max = settings[2], settings[3], settings[4]
-    factor, armijo = settings[5], settings[6]
+    max_it, tol = int(settings[ks.MAX_ITERATIONS]), settings[ks.TOL_STEP]
+    reg, reg_min, reg_max = settings[ks.REG_INIT], settings[ks.REG_MIN], settings[ks.REG_MAX]
+    factor, armijo = settings[ks.REG_FACTOR], settings[ks.ARMIJO]
+    noise_rel = settings[ks.ARMIJO_NOISE]
     Fxv = np.empty((N, NX, NV))
     K = np.zeros((N, NU, NX))
     k = np.zeros((N, NU))
@@ -175,7 +182,7 @@ def _solve_one(
         _linearise(x, v, mix, body, Fxv, Fxu, u, jw)
         ok, dV1, dV2 = backward(
             C, c, nu_ref, C_N, c_N, x_ref_N, lower, upper, Fxv, x, v, reg, kw, use_warm,
-            K, k, side, qp_steps, buf, free,
+            K, k, side, settings, qp_steps, buf, free,
         )  # fmt: skip
         kmax = 0.0
         for t in range(N):
@@ -192,7 +199,7 @@ def _solve_one(
                 _rollout(x_init, x, v, K, k, a, True, box, body, xa, va, u, sw)
                 Ja = _cost(C, c, nu_ref, C_N, c_N, x_ref_N, xa, va, dd)
                 expected = -(a * dV1 + a * a * dV2)
-                noise = 1e-13 * (1.0 + abs(cost))
+                noise = noise_rel * (1.0 + abs(cost))
                 if (cost - Ja >= armijo * expected) or (expected <= noise and Ja <= cost + noise):
                     accepted = True
                     break
@@ -210,59 +217,36 @@ def _solve_one(
 
 
 @njit(cache=True, error_model="numpy")
-def _solve_problem(
-    b: int, x_init: F64, C: F64, c: F64, nu_ref: F64, C_N: F64, c_N: F64, x_ref_N: F64,
-    mix: F64, lower: F64, upper: F64, inv_mass: F64, J: F64, Jinv: F64, g: float, h: float,
-    v_init: F64, settings: F64, alphas: F64, qp_steps: F64,
-    x_out: F64, v_out: F64, side_out: I8, cost_out: F64,
-    conv_out: npt.NDArray[np.bool_], it_out: npt.NDArray[np.int64],
-) -> None:  # fmt: skip
+def _solve_problem(b: int, data: Data, bodies: Bodies, params: Params, out: Out) -> None:
     """Solve problem ``b`` of the batch into its rows of the outputs (all batch-major)."""
+    x_init, C, c, nu_ref, C_N, c_N, x_ref_N, mix, lower, upper, v_init = data
+    inv_mass, J, Jinv, g, h = bodies
+    x_out, v_out, side_out, cost_out, conv_out, it_out = out
     bs = 1 if C.shape[0] > 1 else 0
     cost, conv, it = _solve_one(
         x_init[b], C[b * bs], c[b], nu_ref[b], C_N[b], c_N[b], x_ref_N[b], mix, lower[b],
-        upper[b], (inv_mass[b], J[b], Jinv[b], g, h), v_init[b], settings, alphas, qp_steps,
+        upper[b], (inv_mass[b], J[b], Jinv[b], g, h), v_init[b], params,
         x_out[b], v_out[b], side_out[b],
     )  # fmt: skip
     cost_out[b], conv_out[b], it_out[b] = cost, conv, it
 
 
 @njit(cache=True, error_model="numpy")
-def _solve_serial(
-    x_init: F64, C: F64, c: F64, nu_ref: F64, C_N: F64, c_N: F64, x_ref_N: F64, mix: F64,
-    lower: F64, upper: F64, inv_mass: F64, J: F64, Jinv: F64, g: float, h: float,
-    v_init: F64, settings: F64, alphas: F64, qp_steps: F64,
-    x_out: F64, v_out: F64, side_out: I8, cost_out: F64,
-    conv_out: npt.NDArray[np.bool_], it_out: npt.NDArray[np.int64],
-) -> None:  # fmt: skip
+def _solve_serial(data: Data, bodies: Bodies, params: Params, out: Out) -> None:
     """Solve every problem of the batch, one after the other (small batches)."""
-    for b in range(x_init.shape[0]):
-        _solve_problem(
-            b, x_init, C, c, nu_ref, C_N, c_N, x_ref_N, mix, lower, upper, inv_mass, J, Jinv,
-            g, h, v_init, settings, alphas, qp_steps, x_out, v_out, side_out, cost_out,
-            conv_out, it_out,
-        )  # fmt: skip
+    for b in range(data[0].shape[0]):
+        _solve_problem(b, data, bodies, params, out)
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
-def _solve_parallel(
-    x_init: F64, C: F64, c: F64, nu_ref: F64, C_N: F64, c_N: F64, x_ref_N: F64, mix: F64,
-    lower: F64, upper: F64, inv_mass: F64, J: F64, Jinv: F64, g: float, h: float,
-    v_init: F64, settings: F64, alphas: F64, qp_steps: F64,
-    x_out: F64, v_out: F64, side_out: I8, cost_out: F64,
-    conv_out: npt.NDArray[np.bool_], it_out: npt.NDArray[np.int64],
-) -> None:  # fmt: skip
+def _solve_parallel(data: Data, bodies: Bodies, params: Params, out: Out) -> None:
     """:func:`_solve_serial` with the problems spread over numba's threads.
 
     Each thread solves whole problems with scratch of its own (:func:`_solve_one`
     allocates it), so a problem's arithmetic is the same on any thread, in any batch.
     """
-    for b in prange(x_init.shape[0]):
-        _solve_problem(
-            b, x_init, C, c, nu_ref, C_N, c_N, x_ref_N, mix, lower, upper, inv_mass, J, Jinv,
-            g, h, v_init, settings, alphas, qp_steps, x_out, v_out, side_out, cost_out,
-            conv_out, it_out,
-        )  # fmt: skip
+    for b in prange(data[0].shape[0]):
+        _solve_problem(b, data, bodies, params, out)
 
 
 def _np(t: Tensor) -> F64:
@@ -291,7 +275,7 @@ def compact_problem(data: OCPData, static: OCPStatic) -> Problem:
 
 
 def solve(problem: Problem, v_init: Tensor, config: ILQRConfig) -> SolveResult:
-    """:func:`impc.control.ilqr.solve` in numba: same arguments, same :class:`SolveResult`.
+    """:func:`.torch_backend.solve` in numba: same arguments, same :class:`SolveResult`.
 
     Args:
         problem: float64 CPU problem (read, never differentiated), from
@@ -308,11 +292,6 @@ def solve(problem: Problem, v_init: Tensor, config: ILQRConfig) -> SolveResult:
     if v_init.dtype != torch.float64 or v_init.device.type != "cpu":
         raise ValueError("the numba solver needs float64 tensors on the CPU")
     body = problem.body
-    settings = np.array(
-        [config.max_iterations, config.tol_step, config.reg_init, config.reg_min,
-         config.reg_max, config.reg_factor, config.armijo],
-        dtype=np.float64,
-    )  # fmt: skip
     x = np.empty((Bn, N + 1, NX))
     v = np.empty((Bn, N, NU))
     side = np.empty((Bn, N, NU), dtype=np.int8)
@@ -320,22 +299,21 @@ def solve(problem: Problem, v_init: Tensor, config: ILQRConfig) -> SolveResult:
     conv = np.empty(Bn, dtype=np.bool_)
     its = np.empty(Bn, dtype=np.int64)
     kernel = _solve_parallel if Bn >= PARALLEL_MIN_BATCH else _solve_serial
-    kernel(
+    data = (
         _np(problem.x_init), _np(problem.C.transpose(0, 1)), _np(problem.c.transpose(0, 1)),
         _np(problem.nu_ref.transpose(0, 1)), _np(problem.C_N), _np(problem.c_N),
         _np(problem.x_ref_N), _np(problem.mix), _np(problem.lower), _np(problem.upper),
-        _np(body.inv_mass), _np(body.inertia), _np(body.inertia_inv), float(body.gravity_m_s2),
-        float(body.dt_s), _np(v_init.transpose(0, 1)), settings, _ALPHAS, _QP_STEPS,
-        x, v, side, cost, conv, its,
+        _np(v_init.transpose(0, 1)),
     )  # fmt: skip
+    bodies = (
+        _np(body.inv_mass), _np(body.inertia), _np(body.inertia_inv), float(body.gravity_m_s2),
+        float(body.dt_s),
+    )  # fmt: skip
+    kernel(data, bodies, tuple(ks.pack_settings(config)), (x, v, side, cost, conv, its))
     return SolveResult(
         _time_major(x), _time_major(v), torch.from_numpy(cost), torch.from_numpy(conv),
         int(its.max()) if Bn else 0, _time_major(side), [],
     )  # fmt: skip
-
-
-_ALPHAS = np.array((1.0, *_ALPHAS_FALLBACK), dtype=np.float64)
-_QP_STEPS = np.array(QP_STEPS, dtype=np.float64)
 
 
 def numba_solve(
@@ -345,4 +323,4 @@ def numba_solve(
     return solve(compact_problem(data, static), v_init, config)
 
 
-__all__ = ["compact_problem", "numba_solve", "solve"]
+__all__ = ["PARALLEL_MIN_BATCH", "compact_problem", "numba_solve", "solve"]

@@ -2,69 +2,27 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 import torch
 
-from impc.control import MPC, ILQRConfig, MPCConfig, fast_ilqr, hover_reference, ilqr
-from impc.control.cost import CostWeights
-from impc.control.fast_model import JAC_ROWS
-from impc.control.fast_model import step as fast_step
-from impc.control.fast_model import step_jacobians as fast_step_jacobians
+from impc.control import MPC, ILQRConfig, MPCConfig
+from impc.control.ilqr import SolveResult, numba_backend, torch_backend
+from impc.control.ilqr.numba_model import JAC_ROWS
+from impc.control.ilqr.numba_model import step as fast_step
+from impc.control.ilqr.numba_model import step_jacobians as fast_step_jacobians
 from impc.control.model import make_rigid_body, step_jacobians
-from impc.control.problem import OCPData, OCPStatic, Problem, build_problem
-from impc.dynamics.mixer import mixer_matrix
 from impc.dynamics.quadrotor import rk4_step
 from impc.dynamics.vehicle import VehicleParams
 
-from .conftest import tilted
+from .conftest import random_problem, select_problems, tilted
 
 F64 = torch.float64
 N = 20
 TOL = 1e-9
 
 
-def _random_problem(
-    B: int, deg: float, limits: str, seed: int, random_weights: bool = True
-) -> tuple[Problem, torch.Tensor]:
-    """B random problems (states up to ``deg``, masses, inertias, weights, references)."""
-    g = torch.Generator().manual_seed(seed)
-    veh = VehicleParams()
-    x0 = torch.zeros(B, 12, dtype=F64)
-    x0[:, 3:6] = math.radians(deg) * (2 * torch.rand(B, 3, generator=g, dtype=F64) - 1)
-    x0[:, 9:12] = 0.5 * torch.randn(B, 3, generator=g, dtype=F64)
-    mass = veh.mass_kg * (0.8 + 0.4 * torch.rand(B, generator=g, dtype=F64))
-    J = torch.tensor(veh.inertia_kgm2, dtype=F64) * (0.8 + 0.4 * torch.rand(B, 1, 1, generator=g))
-    J = J.to(F64)
-    x_ref, u_ref = hover_reference(x0, mass, N, veh.gravity_m_s2)
-    Q = CostWeights().stage_matrix(F64).expand(B, N, 16, 16).clone()
-    p = torch.zeros(B, N, 16, dtype=F64)
-    if random_weights:
-        A = 0.3 * torch.randn(B, N, 16, 16, generator=g, dtype=F64)
-        Q = Q + A @ A.mT  # still positive definite, now dense
-        p = 0.1 * torch.randn(B, N, 16, generator=g, dtype=F64)
-        x_ref[..., 3:6] = 0.05 * torch.randn(B, N + 1, 3, generator=g, dtype=F64)
-    QN = CostWeights().terminal_matrix(F64).expand(B, 12, 12)
-    data = OCPData(x0, mass, J, Q, p, x_ref[:, :N], u_ref, QN, torch.zeros(B, 12, dtype=F64),
-                   x_ref[:, -1])  # fmt: skip
-    M = mixer_matrix(veh, F64)
-    if limits == "rotor":
-        lo = torch.full((B, 4), veh.rotor_thrust_min_n, dtype=F64)
-        hi = torch.full((B, 4), veh.rotor_thrust_max_n, dtype=F64)
-    elif limits == "wrench":
-        lo = torch.tensor([0.0, -0.5, -0.5, -0.1], dtype=F64).expand(B, 4)
-        hi = torch.tensor([28.0, 0.5, 0.5, 0.1], dtype=F64).expand(B, 4)
-        M = torch.eye(4, dtype=F64)
-    else:
-        lo, hi = torch.full((B, 4), -math.inf, dtype=F64), torch.full((B, 4), math.inf, dtype=F64)
-    problem = build_problem(data, OCPStatic(M, lo, hi, 0.02, veh.gravity_m_s2))
-    v_init = torch.linalg.solve(M, u_ref.unsqueeze(-1)).squeeze(-1).transpose(0, 1)
-    return problem, v_init.contiguous()
-
-
-def _compare(a: ilqr.SolveResult, b: ilqr.SolveResult) -> tuple[float, float]:
+def _compare(a: SolveResult, b: SolveResult) -> tuple[float, float]:
     assert a.iterations == b.iterations
     assert torch.equal(a.converged, b.converged)
     assert torch.equal(a.side, b.side)
@@ -100,10 +58,10 @@ def test_fast_model_equals_torch_model() -> None:
     ("limits", "deg", "min_active"), [("none", 15.0, 0), ("rotor", 20.0, 8), ("wrench", 20.0, 4)]
 )
 def test_fast_equals_torch(limits: str, deg: float, min_active: int) -> None:
-    problem, v_init = _random_problem(4, deg, limits, seed=7)
+    problem, v_init = random_problem(4, deg, limits, seed=7)
     cfg = ILQRConfig()
-    ref = ilqr.solve(problem, v_init, cfg)
-    fast = fast_ilqr.solve(problem, v_init, cfg)
+    ref = torch_backend.solve(problem, v_init, cfg)
+    fast = numba_backend.solve(problem, v_init, cfg)
     du, dx = _compare(ref, fast)
     assert int((ref.side != 0).sum()) >= min_active
     assert bool(ref.converged.all())
@@ -112,42 +70,29 @@ def test_fast_equals_torch(limits: str, deg: float, min_active: int) -> None:
 
 
 def test_mixed_batch_with_a_converged_warm_start() -> None:
-    problem, v_init = _random_problem(3, 20.0, "rotor", seed=11, random_weights=False)
-    tight = ilqr.solve(problem, v_init, ILQRConfig(tol_step=1e-10, max_iterations=100))
+    problem, v_init = random_problem(3, 20.0, "rotor", seed=11, random_weights=False)
+    tight = torch_backend.solve(problem, v_init, ILQRConfig(tol_step=1e-10, max_iterations=100))
     warm = v_init.clone()
     warm[:, 0] = tight.v[:, 0]  # problem 0 starts at its solution, the others cold
     cfg = ILQRConfig()
-    ref = ilqr.solve(problem, warm, cfg)
-    fast = fast_ilqr.solve(problem, warm, cfg)
+    ref = torch_backend.solve(problem, warm, cfg)
+    fast = numba_backend.solve(problem, warm, cfg)
     _compare(ref, fast)
     assert bool(fast.converged.all())
     assert torch.equal(fast.v[:, 0], tight.v[:, 0])  # converged at iteration 0: untouched
-    alone = fast_ilqr.solve(_select(problem, [0]), warm[:, :1].contiguous(), cfg)
+    alone = numba_backend.solve(select_problems(problem, [0]), warm[:, :1].contiguous(), cfg)
     assert alone.iterations == 0
     assert fast.iterations > 2
 
 
-def _select(problem: Problem, idx: list[int]) -> Problem:
-    """Problems ``idx`` of the batch (time-major fields sliced on axis 1)."""
-    i = torch.tensor(idx)
-    body = problem.body._replace(
-        inv_mass=problem.body.inv_mass[i],
-        inertia=problem.body.inertia[i],
-        inertia_inv=problem.body.inertia_inv[i],
-    )
-    return problem._replace(
-        body=body, x_init=problem.x_init[i], C=problem.C[:, i], c=problem.c[:, i],
-        nu_ref=problem.nu_ref[:, i], C_N=problem.C_N[i], c_N=problem.c_N[i],
-        x_ref_N=problem.x_ref_N[i], lower=problem.lower[i], upper=problem.upper[i],
-    )  # fmt: skip
-
-
 def test_batch_equals_single_solves_bit_for_bit() -> None:
-    problem, v_init = _random_problem(5, 25.0, "rotor", seed=5)
+    problem, v_init = random_problem(5, 25.0, "rotor", seed=5)
     cfg = ILQRConfig()
-    batch = fast_ilqr.solve(problem, v_init, cfg)
+    batch = numba_backend.solve(problem, v_init, cfg)
     for b in range(5):
-        one = fast_ilqr.solve(_select(problem, [b]), v_init[:, b : b + 1].contiguous(), cfg)
+        one = numba_backend.solve(
+            select_problems(problem, [b]), v_init[:, b : b + 1].contiguous(), cfg
+        )
         assert torch.equal(one.x[:, 0], batch.x[:, b])
         assert torch.equal(one.v[:, 0], batch.v[:, b])
         assert torch.equal(one.side[:, 0], batch.side[:, b])
@@ -207,22 +152,24 @@ def test_backend_selection_and_errors(truth: tuple[torch.Tensor, torch.Tensor]) 
 
 def test_parallel_kernel_equals_serial_and_singles_bit_for_bit() -> None:
     """Threads share out whole problems: the result does not depend on the thread or batch."""
-    B = 2 * fast_ilqr.PARALLEL_MIN_BATCH
-    problem, v_init = _random_problem(B, 25.0, "rotor", seed=13)
+    B = 2 * numba_backend.PARALLEL_MIN_BATCH
+    problem, v_init = random_problem(B, 25.0, "rotor", seed=13)
     cfg = ILQRConfig()
-    par = fast_ilqr.solve(problem, v_init, cfg)  # B >= PARALLEL_MIN_BATCH: the prange kernel
-    threshold = fast_ilqr.PARALLEL_MIN_BATCH
+    par = numba_backend.solve(problem, v_init, cfg)  # B >= PARALLEL_MIN_BATCH: the prange kernel
+    threshold = numba_backend.PARALLEL_MIN_BATCH
     try:
-        fast_ilqr.PARALLEL_MIN_BATCH = B + 1  # same batch through the serial kernel
-        ser = fast_ilqr.solve(problem, v_init, cfg)
+        numba_backend.PARALLEL_MIN_BATCH = B + 1  # same batch through the serial kernel
+        ser = numba_backend.solve(problem, v_init, cfg)
     finally:
-        fast_ilqr.PARALLEL_MIN_BATCH = threshold
+        numba_backend.PARALLEL_MIN_BATCH = threshold
     for field in ("x", "v", "cost", "converged", "side"):
         assert torch.equal(getattr(par, field), getattr(ser, field)), field
     assert par.iterations == ser.iterations
     assert int((par.side != 0).sum()) > 0
     for b in (0, B // 2, B - 1):
-        one = fast_ilqr.solve(_select(problem, [b]), v_init[:, b : b + 1].contiguous(), cfg)
+        one = numba_backend.solve(
+            select_problems(problem, [b]), v_init[:, b : b + 1].contiguous(), cfg
+        )
         assert torch.equal(one.x[:, 0], par.x[:, b])
         assert torch.equal(one.v[:, 0], par.v[:, b])
 

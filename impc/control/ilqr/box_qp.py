@@ -23,8 +23,7 @@ from typing import NamedTuple
 import torch
 from torch import Tensor
 
-_ARMIJO = 0.1
-_STEPS = (1.0, 0.5, 0.25, 0.1, 0.025, 0.005)
+from impc.control.settings import DEFAULT_SETTINGS, ILQRConfig
 
 
 class BoxQPResult(NamedTuple):
@@ -69,8 +68,7 @@ def solve_box_qp(
     lower: Tensor,
     upper: Tensor,
     warm: Tensor | None = None,
-    max_iterations: int = 30,
-    tol: float = 1e-12,
+    settings: ILQRConfig = DEFAULT_SETTINGS,
 ) -> BoxQPResult:
     """Minimise ``½ δᵀHδ + gᵀδ`` over ``lower ≤ δ ≤ upper``, batched.
 
@@ -80,14 +78,15 @@ def solve_box_qp(
         lower: (B, n) lower bounds (may be -inf).
         upper: (B, n) upper bounds (may be +inf), ``lower ≤ upper``.
         warm: (B, n) optional starting point (projected onto the box).
-        max_iterations: projected-Newton iteration cap.
-        tol: stop when the free-set gradient is below ``tol·(1 + |g|)`` (∞-norm).
+        settings: ``qp_max_iterations`` (projected-Newton cap), ``qp_tol`` (stop when the
+            free-set gradient is below ``qp_tol·(1 + |g|)``, ∞-norm), ``qp_armijo`` and
+            ``qp_steps`` (the projected line search).
 
     Returns:
         :class:`BoxQPResult` with the minimiser and the clamped sides.
     """
     # H: (B, n, n), g: (B, n), lower/upper: (B, n)
-    steps = torch.tensor(_STEPS, dtype=H.dtype, device=H.device).view(-1, 1, 1)
+    steps = torch.tensor(settings.qp_steps, dtype=H.dtype, device=H.device).view(-1, 1, 1)
     # Unconstrained Newton point first: most stages of most problems never touch a bound.
     L, _ = torch.linalg.cholesky_ex(H)
     d_free = -torch.cholesky_solve(g.unsqueeze(-1), L).squeeze(-1)
@@ -96,11 +95,11 @@ def solve_box_qp(
         return BoxQPResult(d_free, torch.zeros_like(g, dtype=torch.int8), 0)
     d = torch.where(inside.all(-1, keepdim=True), d_free, (warm if warm is not None else d_free))
     d = torch.minimum(torch.maximum(d, lower), upper)
-    scale = tol * (1.0 + g.abs().amax(-1))
+    scale = settings.qp_tol * (1.0 + g.abs().amax(-1))
     done = inside.all(-1)
     side = torch.zeros_like(g, dtype=torch.int8)
     it = 0
-    for it in range(1, max_iterations + 1):  # noqa: B007
+    for it in range(1, settings.qp_max_iterations + 1):  # noqa: B007
         grad = (H @ d.unsqueeze(-1)).squeeze(-1) + g
         at_lo = (d <= lower) & (grad > 0)
         at_hi = (d >= upper) & (grad < 0)
@@ -115,7 +114,7 @@ def solve_box_qp(
         cand = torch.minimum(torch.maximum(d + steps * step, lower), upper)  # (S, B, n)
         f0 = _value(H, g, d)
         fc = _value(H, g, cand)
-        ok = fc <= f0 + _ARMIJO * ((cand - d) * grad).sum(-1)  # (S, B)
+        ok = fc <= f0 + settings.qp_armijo * ((cand - d) * grad).sum(-1)  # (S, B)
         ok[-1] = True
         first = torch.argmax(ok.to(torch.int8), 0)  # first acceptable step length
         best = cand.gather(0, first.view(1, -1, 1).expand(1, *d.shape)).squeeze(0)

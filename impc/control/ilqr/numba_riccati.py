@@ -1,15 +1,16 @@
 r"""Control-limited Riccati pass and projected-Newton box QP as scalar numba kernels.
 
-One problem at a time, the mathematics of :func:`impc.control.riccati.backward_pass` (with
-bounds) and :func:`impc.control.box_qp.solve_box_qp`: same Newton point first, same warm
-start, clamped-set rule, tolerance, step lengths and Armijo constant.
+One problem at a time, the mathematics of :func:`impc.control.ilqr.riccati.backward_pass`
+(with bounds) and :func:`impc.control.ilqr.box_qp.solve_box_qp`: same Newton point first,
+same warm start, clamped-set rule, and the same settings (tolerance, step lengths, Armijo
+constant: :class:`~impc.control.settings.ILQRConfig`).
 
 Where the time goes, and what is exploited (the kernel runs scalar at about one multiply-add
 per cycle, so fewer multiply-adds is what makes it faster): ``Fᵀ V`` skips the zero entries
 of the step Jacobian; ``Q = C + Fᵀ V F`` and the value update are computed on and above the
 diagonal and mirrored (both are symmetric, so V stays exactly symmetric); the position
 columns of ``F_x`` are unit vectors and its velocity columns have two entries (f does not
-depend on position and ṙ = v: :func:`impc.control.fast_model.step_jacobians` writes them so,
+depend on position and ṙ = v: :func:`impc.control.ilqr.numba_model.step_jacobians` writes them so,
 a test checks it), so those columns of ``Fᵀ V F`` cost one or two products; the Cholesky
 factors keep reciprocal pivots, so the twelve gain solves per stage multiply instead of
 divide. Results agree with the torch solver to rounding (tests: 5e-14 on v).
@@ -24,14 +25,12 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit
 
-from impc.control.box_qp import _ARMIJO as QP_ARMIJO
+from impc.control.ilqr.numba_settings import QP_ARMIJO, QP_MAX_ITERATIONS, QP_TOL
 
 F64 = npt.NDArray[np.float64]
 I8 = npt.NDArray[np.int8]
 B1 = npt.NDArray[np.bool_]
 NX, NU, NV = 12, 4, 16
-QP_MAX_ITERATIONS = 30  # the defaults of box_qp.solve_box_qp, as riccati.backward_pass uses it
-QP_TOL = 1e-12
 # workspace rows (16 columns each): matrices first, then one row per vector
 _V, _FTV, _QM, _KQ = 0, 12, 28, 44  # V (12×12); Fᵀ V (16×12); Q (16×16); Kᵀ Q_vv (12×4)
 _QR, _L, _HM = 56, 60, 64  # Q_vv + λI; its Cholesky factor (1/pivots in columns 4–7); masked
@@ -112,14 +111,15 @@ def _qp_value(w: F64, d: F64, r: int) -> float:
 
 @njit(cache=True, error_model="numpy")
 def _box_qp(
-    w: F64, warm: F64, use_warm: bool, d: F64, side: I8, t: int, steps: F64, free: B1
-) -> bool:
+    w: F64, warm: F64, use_warm: bool, d: F64, side: I8, t: int, settings: F64, steps: F64,
+    free: B1,
+) -> bool:  # fmt: skip
     """Projected-Newton box QP of :func:`box_qp.solve_box_qp` for one 4×4 problem.
 
     H, g, lower and upper bounds are rows ``_QR``, ``_QU``, ``_LO``, ``_HI`` of ``w``.
     Writes the minimiser ``d[t]`` and clamped set ``side[t]``, from the warm start
     ``warm[t]``. False when a Cholesky factor fails (H not positive definite on the free
-    set).
+    set). ``settings`` and ``steps``: :func:`numba_settings.pack_settings`.
     """
     if not _chol4(w, _QR, _L):
         return False
@@ -139,8 +139,9 @@ def _box_qp(
             d[t, i] = warm[t, i]
         d[t, i] = min(max(d[t, i], w[_LO, i]), w[_HI, i])
         scale = nanmax(scale, abs(w[_QU, i]))
-    scale = QP_TOL * (1.0 + scale)
-    for _ in range(QP_MAX_ITERATIONS):
+    scale = settings[QP_TOL] * (1.0 + scale)
+    armijo = settings[QP_ARMIJO]
+    for _ in range(int(settings[QP_MAX_ITERATIONS])):
         gmax = 0.0
         for i in range(NU):
             h = _QR + i
@@ -167,7 +168,7 @@ def _box_qp(
                 ci = min(max(d[t, i] - steps[s] * w[_STP, i], w[_LO, i]), w[_HI, i])
                 w[_CAND, i] = ci
                 slope += (ci - d[t, i]) * w[_GRAD, i]
-            if s == steps.shape[0] - 1 or _qp_value(w, w, _CAND) <= f0 + QP_ARMIJO * slope:
+            if s == steps.shape[0] - 1 or _qp_value(w, w, _CAND) <= f0 + armijo * slope:
                 break
         for i in range(NU):
             d[t, i] = w[_CAND, i]
@@ -259,7 +260,7 @@ def _stage_value(K: F64, k: F64, t: int, w: F64) -> tuple[float, float]:
 def backward(
     C: F64, c: F64, nu_ref: F64, C_N: F64, c_N: F64, x_ref_N: F64, lower: F64, upper: F64,
     Fxv: F64, x: F64, v: F64, reg: float, warm: F64, use_warm: bool,
-    K: F64, k: F64, side: I8, qp_steps: F64, w: F64, free: B1,
+    K: F64, k: F64, side: I8, settings: F64, qp_steps: F64, w: F64, free: B1,
 ) -> tuple[bool, float, float]:  # fmt: skip
     """Riccati pass of :func:`riccati.backward_pass` with a box QP per stage.
 
@@ -273,7 +274,8 @@ def backward(
         reg: λ added to Q_vv for the step.
         warm: (N, 4) QP warm start (used when ``use_warm``).
         K: (N, 4, 12) out, k: (N, 4) out, side: (N, 4) out.
-        qp_steps: the box QP's step lengths.
+        settings: packed solver settings, qp_steps: the box QP's step lengths
+            (:func:`numba_settings.pack_settings`).
         w: (WORK_ROWS, 16) scratch; free: (4,) scratch.
 
     Returns:
@@ -302,7 +304,7 @@ def backward(
             w[_LO, i] = lower[i] - v[t, i]
             w[_HI, i] = upper[i] - v[t, i]
             w[_QU, i] = w[_Q, NX + i]
-        if not _box_qp(w, warm, use_warm, k, side, t, qp_steps, free):
+        if not _box_qp(w, warm, use_warm, k, side, t, settings, qp_steps, free):
             return False, dV1, dV2
         for i in range(NU):
             free[i] = side[t, i] == 0

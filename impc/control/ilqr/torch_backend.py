@@ -1,7 +1,7 @@
 r"""Batched box-constrained iLQR (Gauss–Newton DDP) with line search and LM regularisation.
 
 Each iteration linearises the RK4 model along the nominal trajectory (vectorised over the
-horizon), runs the control-limited backward pass (:mod:`impc.control.riccati`) and a feedback
+horizon), runs the control-limited backward pass (:mod:`impc.control.ilqr.riccati`) and a feedback
 forward pass. Step lengths: α = 1 for every problem first; only if some problem fails the
 Armijo test :math:`\bar J - J(\alpha) \ge c_1 (-\alpha\,dV_1 - \alpha^2 dV_2)` is a second,
 batched rollout over the remaining α tried. A problem whose step is rejected for every α
@@ -12,89 +12,23 @@ satisfies :math:`\max_k \|k_k\|_\infty \le` ``tol_step``; from then on it is not
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import NamedTuple
-
 import torch
 from torch import Tensor
 
+from impc.control.ilqr.result import IterationRecord, SolveResult
+from impc.control.ilqr.riccati import Gains, backward_pass, forward_pass
 from impc.control.model import step_jacobians
-from impc.control.problem import Problem, rollout, stage_gradients, to_wrench, total_cost
-from impc.control.riccati import Gains, backward_pass, forward_pass
-
-_ALPHAS_FALLBACK = (0.5, 0.25, 0.1, 0.03, 0.01, 0.001)
-
-
-@dataclass(frozen=True)
-class ILQRConfig:
-    """Solver settings.
-
-    Attributes:
-        max_iterations: iteration cap per solve.
-        tol_step: convergence when the largest feed-forward step ``max|k|`` (units of the
-            decision variable: N for rotor thrusts) falls below this.
-        reg_init: initial Levenberg–Marquardt λ on Q_vv.
-        reg_min: λ floor (accepted steps divide λ by ``reg_factor`` down to this).
-        reg_max: λ cap; a problem reaching it stops (reported not converged).
-        reg_factor: λ multiplier on rejection / divisor on acceptance.
-        armijo: c₁ of the sufficient-decrease test.
-    """
-
-    max_iterations: int = 50
-    tol_step: float = 1e-3
-    reg_init: float = 1e-6
-    reg_min: float = 1e-9
-    reg_max: float = 1e8
-    reg_factor: float = 10.0
-    armijo: float = 1e-4
-
-    def __post_init__(self) -> None:
-        if self.max_iterations < 1:
-            raise ValueError(f"max_iterations must be >= 1, got {self.max_iterations}")
-        if not self.tol_step > 0:
-            raise ValueError(f"tol_step must be > 0, got {self.tol_step}")
-        if not 0 <= self.reg_min <= self.reg_init <= self.reg_max:
-            raise ValueError("need 0 <= reg_min <= reg_init <= reg_max")
-        if not self.reg_factor > 1:
-            raise ValueError(f"reg_factor must be > 1, got {self.reg_factor}")
-
-
-class IterationRecord(NamedTuple):
-    """What one iteration did, enough to replay it differentiably.
-
-    Attributes:
-        side: (N, B, 4) clamped set of the backward pass.
-        alpha: (B,) accepted step length.
-        reg: (B,) λ used.
-        updated: (B,) whether the problem's trajectory changed.
-    """
-
-    side: Tensor
-    alpha: Tensor
-    reg: Tensor
-    updated: Tensor
-
-
-class SolveResult(NamedTuple):
-    """Converged (or best) trajectories, time-major.
-
-    Attributes:
-        x: (N+1, B, 12) states.
-        v: (N, B, 4) decision controls.
-        cost: (B,) objective.
-        converged: (B,) convergence flags.
-        iterations: iterations run (largest over the batch).
-        side: (N, B, 4) clamped set at the final iterate.
-        history: per-iteration records (empty unless requested).
-    """
-
-    x: Tensor
-    v: Tensor
-    cost: Tensor
-    converged: Tensor
-    iterations: int
-    side: Tensor
-    history: list[IterationRecord]
+from impc.control.problem import (
+    OCPData,
+    OCPStatic,
+    Problem,
+    build_problem,
+    rollout,
+    stage_gradients,
+    to_wrench,
+    total_cost,
+)
+from impc.control.settings import DEFAULT_SETTINGS, ILQRConfig
 
 
 def linearise(problem: Problem, x: Tensor, v: Tensor) -> tuple[Tensor, Tensor]:
@@ -112,13 +46,16 @@ def gauss_newton_backward(
     side: Tensor | None = None,
     target: Tensor | None = None,
     warm_k: Tensor | None = None,
+    settings: ILQRConfig = DEFAULT_SETTINGS,
 ) -> Gains:
     """Backward pass of the Gauss–Newton model at (x, v): box QPs unless ``side`` is given."""
     # x: (N+1, B, 12), v: (N, B, 4)
     Fx, Fv = linearise(problem, x, v)
     g, gN = stage_gradients(problem, x, v)
     bounds = None if side is not None else (problem.lower - v, problem.upper - v)
-    return backward_pass(problem.C, g, problem.C_N, gN, Fx, Fv, reg, bounds, side, target, warm_k)
+    return backward_pass(
+        problem.C, g, problem.C_N, gN, Fx, Fv, reg, bounds, side, target, warm_k, settings
+    )
 
 
 def _side_target(problem: Problem, v: Tensor, side: Tensor) -> Tensor:
@@ -177,7 +114,7 @@ def solve(
     warm_k: Tensor | None = None
     it = 0
     while it < config.max_iterations:
-        gains = gauss_newton_backward(problem, x, v, reg, warm_k=warm_k)
+        gains = gauss_newton_backward(problem, x, v, reg, warm_k=warm_k, settings=config)
         side = gains.side
         small = gains.k.abs().amax((0, 2)) <= config.tol_step
         converged = converged | (active & small & gains.ok)
@@ -186,21 +123,12 @@ def solve(
             break
         it += 1
         alpha = torch.ones(1, Bn, dtype=v.dtype, device=v.device)
-        xa, va = forward_pass(
-            problem.body, problem.x_init, x, v, gains, alpha, problem.mix, problem.lower,
-            problem.upper,
-        )  # fmt: skip
-        Ja = total_cost(problem, xa, va)
-        ok = _accept(J, Ja, alpha, gains, config) & gains.ok
+        xa, va, Ja, ok = _line_search(problem, x, v, J, gains, alpha, config)
         chosen = torch.ones_like(J)
         if bool((active & ~ok[0]).any()):
-            alpha2 = torch.tensor(_ALPHAS_FALLBACK, dtype=v.dtype, device=v.device).view(-1, 1)
-            xb, vb = forward_pass(
-                problem.body, problem.x_init, x, v, gains, alpha2, problem.mix, problem.lower,
-                problem.upper,
-            )  # fmt: skip
-            Jb = total_cost(problem, xb, vb)
-            okb = _accept(J, Jb, alpha2, gains, config) & gains.ok
+            alpha2 = torch.tensor(config.alphas_fallback, dtype=v.dtype, device=v.device)
+            alpha2 = alpha2.view(-1, 1)
+            xb, vb, Jb, okb = _line_search(problem, x, v, J, gains, alpha2, config)
             xa, va, Ja = torch.cat((xa, xb)), torch.cat((va, vb)), torch.cat((Ja, Jb))
             ok = torch.cat((ok, okb))
             alpha = torch.cat((alpha.expand(1, Bn), alpha2.expand(-1, Bn)))
@@ -224,19 +152,37 @@ def solve(
     return SolveResult(x, v, J, converged, it, side, history)
 
 
+def _line_search(
+    problem: Problem, x: Tensor, v: Tensor, J: Tensor, gains: Gains, alpha: Tensor,
+    config: ILQRConfig,
+) -> tuple[Tensor, Tensor, Tensor, Tensor]:  # fmt: skip
+    # alpha: (A, B|1) -> rollouts x (A, N+1, B, 12), v (A, N, B, 4), cost and acceptance (A, B)
+    xa, va = forward_pass(
+        problem.body, problem.x_init, x, v, gains, alpha, problem.mix, problem.lower,
+        problem.upper,
+    )  # fmt: skip
+    Ja = total_cost(problem, xa, va)
+    return xa, va, Ja, _accept(J, Ja, alpha, gains, config) & gains.ok
+
+
 def _accept(J: Tensor, Ja: Tensor, alpha: Tensor, gains: Gains, config: ILQRConfig) -> Tensor:
     # J: (B,), Ja: (A, B), alpha: (A, B|1) -> (A, B) Armijo test, robust to round-off
     expected = -(alpha * gains.dV1 + alpha * alpha * gains.dV2)
-    noise = 1e-13 * (1.0 + J.abs())
+    noise = config.armijo_noise * (1.0 + J.abs())
     return (J - Ja >= config.armijo * expected) | ((expected <= noise) & (Ja <= J + noise))
 
 
+def torch_solve(
+    data: OCPData, static: OCPStatic, v_init: Tensor, config: ILQRConfig
+) -> SolveResult:
+    """The torch iLQR solve of one batch of problems (the reference backend)."""
+    return solve(build_problem(data, static), v_init, config)
+
+
 __all__ = [
-    "ILQRConfig",
-    "IterationRecord",
-    "SolveResult",
     "gauss_newton_backward",
     "gn_step",
     "linearise",
     "solve",
+    "torch_solve",
 ]

@@ -1,6 +1,7 @@
 r"""The solver's RK4 quadrotor model and its Jacobians as scalar numba kernels (float64).
 
-Same mathematics, term for term, as :mod:`impc.control.model` (tests hold the two to 1e-13):
+Same mathematics, term for term, as :mod:`impc.control.model`, the torch reference model
+that these kernels are held to (tests: 1e-13):
 :math:`\dot x = f(x, u)` with :math:`x = [r, \Theta, v, \omega]`, classical RK4, and the
 step Jacobians by the chain rule through the four stages,
 

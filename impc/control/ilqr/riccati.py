@@ -9,8 +9,8 @@ V_{k+1}\delta x + v_{k+1}^\top \delta x`, stage Hessian :math:`H_k` and gradient
 
 The control step solves the box QP
 :math:`\min_{\delta v} \tfrac12\delta v^\top(\mathcal Q_{vv}+\lambda I)\delta v + q_v^\top\delta v`
-on :math:`v^{lo}-\bar v \le \delta v \le v^{hi}-\bar v` (:mod:`impc.control.box_qp`), giving the
-feed-forward :math:`k_k` and clamped set; the feedback acts on the free set only,
+on :math:`v^{lo}-\bar v \le \delta v \le v^{hi}-\bar v` (:mod:`impc.control.ilqr.box_qp`),
+giving the feed-forward :math:`k_k` and clamped set; the feedback acts on the free set only,
 :math:`K_k = -(\mathcal Q_{vv})_{ff}^{-1}(\mathcal Q_{vx})_f` (zero rows where clamped), and
 
 .. math::
@@ -28,9 +28,10 @@ from typing import NamedTuple
 import torch
 from torch import Tensor
 
-from impc.control.box_qp import masked_matrix, solve_box_qp
+from impc.control.ilqr.box_qp import masked_matrix, solve_box_qp
 from impc.control.model import RigidBody, step
 from impc.control.problem import to_wrench
+from impc.control.settings import DEFAULT_SETTINGS, ILQRConfig
 
 
 class Gains(NamedTuple):
@@ -69,6 +70,7 @@ def backward_pass(
     side: Tensor | None = None,
     target: Tensor | None = None,
     warm_k: Tensor | None = None,
+    settings: ILQRConfig = DEFAULT_SETTINGS,
 ) -> Gains:
     """Riccati recursion with box-constrained (or fixed-active-set) control steps.
 
@@ -84,6 +86,7 @@ def backward_pass(
         side: (N, B, 4) int8 fixed clamped set (used when ``bounds`` is None).
         target: (N, B, 4) the step of the clamped controls (with ``side``).
         warm_k: (N, B, 4) warm start for the box QPs (previous feed-forward).
+        settings: the box QPs' settings (``qp_*`` fields).
 
     Returns:
         :class:`Gains`.
@@ -110,9 +113,8 @@ def backward_pass(
         qx, qu = q[..., :nx], q[..., nx:]
         Quu_r = Quu if reg is None else Quu + reg.view(-1, 1, 1) * eye_u
         if bounds is not None:
-            res = solve_box_qp(
-                Quu_r, qu, bounds[0][t], bounds[1][t], None if warm_k is None else warm_k[t]
-            )
+            warm = None if warm_k is None else warm_k[t]
+            res = solve_box_qp(Quu_r, qu, bounds[0][t], bounds[1][t], warm, settings)
             kt, st = res.delta, res.side
         else:
             st = side[t] if side is not None else torch.zeros_like(qu, dtype=torch.int8)
