@@ -10,29 +10,14 @@ import pytest
 import torch
 
 from impc.control import MPC, ILQRConfig, MPCConfig
-from impc.control.box_qp import solve_box_qp
-from impc.control.model import make_rigid_body, step, step_jacobians
-from impc.dynamics.quadrotor import rk4_jacobians
+from impc.control.ilqr.box_qp import solve_box_qp
+from impc.control.model import make_rigid_body, step
 from impc.dynamics.vehicle import VehicleParams
 from impc.errors import ImpcError
 
 from .conftest import tilted
 
 F64 = torch.float64
-
-
-def test_fast_model_equals_reference() -> None:
-    g = torch.Generator().manual_seed(0)
-    x = 0.5 * torch.randn(5, 3, 12, generator=g, dtype=F64)
-    u = torch.randn(5, 3, 4, generator=g, dtype=F64) + torch.tensor([14.0, 0, 0, 0], dtype=F64)
-    m = 1.0 + torch.rand(3, generator=g, dtype=F64)
-    J = torch.diag_embed(0.02 + 0.05 * torch.rand(3, 3, generator=g, dtype=F64))
-    J[:, 0, 1] = J[:, 1, 0] = 0.003
-    ours = step_jacobians(x, u, make_rigid_body(m, J, 0.02))
-    ref = rk4_jacobians(x, u, m, J, 0.02)
-    for a, b in zip(ours, ref, strict=True):
-        assert float((a - b).abs().max()) < 1e-12
-    assert float((step(x, u, make_rigid_body(m, J, 0.02)) - ref[0]).abs().max()) < 1e-12
 
 
 def test_box_qp_kkt() -> None:

@@ -1,4 +1,5 @@
-"""The 12-state model: equilibria, analytic Jacobians vs torch.func.jacrev, dtypes, gradients."""
+"""The 12-state physics reference: equilibria, dtypes, gradients (its analytic Jacobians are
+the solver model's: tests/unit/control/test_model.py)."""
 
 from __future__ import annotations
 
@@ -6,9 +7,8 @@ import math
 
 import pytest
 import torch
-from torch.func import jacrev
 
-from impc.dynamics.quadrotor import dynamics, jacobians, rk4_jacobians, rk4_step
+from impc.dynamics.quadrotor import dynamics, rk4_step
 from impc.dynamics.state import GRAVITY_M_S2
 
 D = torch.float64
@@ -51,36 +51,10 @@ def test_thrust_tilts_with_attitude() -> None:
     assert xdot[8].item() == pytest.approx(10.0 * math.cos(math.radians(30.0)) - GRAVITY_M_S2)
 
 
-def test_analytic_jacobians_match_jacrev() -> None:
-    x, u = _random_xu(8)
-    _, A, B = jacobians(x, u, M, J)
-    for i in range(len(x)):
-        A_ref = jacrev(dynamics, 0)(x[i], u[i], M, J)
-        B_ref = jacrev(dynamics, 1)(x[i], u[i], M, J)
-        assert torch.allclose(A[i], A_ref, atol=1e-8, rtol=0)
-        assert torch.allclose(B[i], B_ref, atol=1e-8, rtol=0)
-
-
-def test_rk4_jacobians_match_jacrev() -> None:
-    x, u = _random_xu(4, seed=1)
-    xn, Fx, Fu = rk4_jacobians(x, u, M, J, 0.02)
-    for i in range(len(x)):
-        Fx_ref = jacrev(rk4_step, 0)(x[i], u[i], M, J, 0.02)
-        Fu_ref = jacrev(rk4_step, 1)(x[i], u[i], M, J, 0.02)
-        assert torch.allclose(Fx[i], Fx_ref, atol=1e-8, rtol=0)
-        assert torch.allclose(Fu[i], Fu_ref, atol=1e-8, rtol=0)
-        assert torch.allclose(xn[i], rk4_step(x[i], u[i], M, J, 0.02), atol=1e-14, rtol=0)
-
-
-def test_batched_leading_dims_and_per_sample_mass() -> None:
+def test_batched_leading_dims() -> None:
     x, u = _random_xu(6, seed=2)
     f = dynamics(x.reshape(2, 3, 12), u.reshape(2, 3, 4), M, J)
     assert torch.equal(f.reshape(6, 12), dynamics(x, u, M, J))
-    masses = torch.full((6,), 1.5, dtype=D)
-    _, A1, B1 = jacobians(x, u, masses, J)
-    _, A2, B2 = jacobians(x, u, M, J)
-    assert torch.allclose(A1, A2)
-    assert torch.allclose(B1, B2)
 
 
 def test_float32_agrees_with_float64() -> None:
