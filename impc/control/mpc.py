@@ -17,12 +17,13 @@ trajectories with gradients chosen by :class:`~impc.control.gradients.GradMode`.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import Any, Literal, NamedTuple
+from typing import Any, Literal, NamedTuple, Self
 
 import torch
+from pydantic import ConfigDict, Field, model_validator
 from torch import Tensor, nn
 
+from impc.config import StrictConfig
 from impc.control.cost import MU_DIM, CostWeights
 from impc.control.gradients import ImplicitMPC
 from impc.control.ilqr.backend import BACKENDS, Backend, select_backend
@@ -37,9 +38,8 @@ from impc.errors import ImpcError
 LimitMode = Literal["rotor", "wrench", "none"]
 
 
-@dataclass(frozen=True)
-class MPCConfig:
-    """MPC settings.
+class MPCConfig(StrictConfig):
+    """MPC settings; immutable.
 
     Attributes:
         horizon: N, number of control intervals.
@@ -60,28 +60,27 @@ class MPCConfig:
             :func:`impc.control.ilqr.backend.select_backend`.
     """
 
+    model_config = ConfigDict(frozen=True)
+
     horizon: int = 20
     dt_s: float = 0.02
     limits: LimitMode = "rotor"
     wrench_min: tuple[float, float, float, float] | None = None
     wrench_max: tuple[float, float, float, float] | None = None
-    weights: CostWeights = field(default_factory=CostWeights)
+    weights: CostWeights = Field(default_factory=CostWeights)
     grad_mode: GradMode = GradMode.IMPLICIT
     k_steps: int = 5
     exact_hessian: bool = True
     warm_start: bool = True
-    solver: ILQRConfig = field(default_factory=ILQRConfig)
+    solver: ILQRConfig = Field(default_factory=ILQRConfig)
     backend: Backend = "auto"
 
-    def __post_init__(self) -> None:
+    @model_validator(mode="after")
+    def _check(self) -> Self:
         if self.horizon < 1:
             raise ValueError(f"horizon must be >= 1, got {self.horizon}")
         if not (math.isfinite(self.dt_s) and self.dt_s > 0):
             raise ValueError(f"dt_s must be positive, got {self.dt_s}")
-        if self.limits not in ("rotor", "wrench", "none"):
-            raise ValueError(f"limits must be 'rotor', 'wrench' or 'none', got {self.limits!r}")
-        if self.backend not in ("auto", "torch", "numba"):
-            raise ValueError(f"backend must be 'auto', 'torch' or 'numba', got {self.backend!r}")
         if self.k_steps < 1:
             raise ValueError(f"k_steps must be >= 1, got {self.k_steps}")
         if (self.wrench_min is None) != (self.wrench_max is None):
@@ -90,6 +89,7 @@ class MPCConfig:
             for i, (lo, hi) in enumerate(zip(self.wrench_min, self.wrench_max, strict=True)):
                 if not lo <= hi:
                     raise ValueError(f"wrench_min[{i}] = {lo} exceeds wrench_max[{i}] = {hi}")
+        return self
 
 
 class MPCSolution(NamedTuple):

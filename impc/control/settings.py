@@ -13,7 +13,11 @@ gradients flow) sits here too, so the choice of backend
 from __future__ import annotations
 
 import enum
-from dataclasses import dataclass
+from typing import Self
+
+from pydantic import ConfigDict, model_validator
+
+from impc.config import StrictConfig
 
 
 class GradMode(enum.Enum):
@@ -29,9 +33,8 @@ class GradMode(enum.Enum):
     """Implicit differentiation of the KKT conditions by one adjoint LQR."""
 
 
-@dataclass(frozen=True)
-class ILQRConfig:
-    """Solver settings (both backends).
+class ILQRConfig(StrictConfig):
+    """Solver settings (both backends); immutable.
 
     Attributes:
         max_iterations: iteration cap per solve.
@@ -52,6 +55,8 @@ class ILQRConfig:
         qp_steps: the box QP's step lengths (the last is always accepted).
     """
 
+    model_config = ConfigDict(frozen=True)
+
     max_iterations: int = 50
     tol_step: float = 1e-3
     reg_init: float = 1e-6
@@ -66,7 +71,8 @@ class ILQRConfig:
     qp_armijo: float = 0.1
     qp_steps: tuple[float, ...] = (1.0, 0.5, 0.25, 0.1, 0.025, 0.005)
 
-    def __post_init__(self) -> None:
+    @model_validator(mode="after")
+    def _check(self) -> Self:
         if self.max_iterations < 1:
             raise ValueError(f"max_iterations must be >= 1, got {self.max_iterations}")
         if not self.tol_step > 0:
@@ -79,6 +85,7 @@ class ILQRConfig:
             raise ValueError(f"qp_max_iterations must be >= 1, got {self.qp_max_iterations}")
         if not self.qp_steps:
             raise ValueError("qp_steps must not be empty")
+        return self
 
 
 DEFAULT_SETTINGS = ILQRConfig()

@@ -309,7 +309,9 @@ def solve(problem: Problem, v_init: Tensor, config: ILQRConfig) -> SolveResult:
         _np(body.inv_mass), _np(body.inertia), _np(body.inertia_inv), float(body.gravity_m_s2),
         float(body.dt_s),
     )  # fmt: skip
-    kernel(data, bodies, tuple(ks.pack_settings(config)), (x, v, side, cost, conv, its))
+    packed = ks.pack_settings(config)
+    params = (packed.scalars, packed.alphas, packed.qp_steps)
+    kernel(data, bodies, params, (x, v, side, cost, conv, its))
     return SolveResult(
         _time_major(x), _time_major(v), torch.from_numpy(cost), torch.from_numpy(conv),
         int(its.max()) if Bn else 0, _time_major(side), [],
