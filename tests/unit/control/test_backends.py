@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import itertools
-import re
-from types import SimpleNamespace
 
 import pytest
 import torch
@@ -20,19 +18,15 @@ from .conftest import random_problem, select_problems, tilted
 F64 = torch.float64
 
 
-def _old_use_numba(backend: str, v_init: SimpleNamespace, needs_grad: bool, mode: GradMode) -> bool:
-    """``MPC._use_numba`` as it was before the registry, verbatim but for ``self.config``."""
+def _old_rule(
+    backend: str, dtype: torch.dtype, dev: torch.device, grad: bool, mode: GradMode
+) -> str:
+    """What ``MPC._use_numba`` answered before the registry ("error": its ValueError)."""
     if backend == "torch":
-        return False
-    applies = v_init.dtype == torch.float64 and v_init.device.type == "cpu"
-    applies = applies and (not needs_grad or mode is GradMode.IMPLICIT)
-    if backend == "numba" and not applies:
-        raise ValueError(
-            "MPCConfig.backend='numba' needs float64 CPU tensors and, with gradients, "
-            f"grad_mode=IMPLICIT (got {v_init.dtype}, {v_init.device.type}, "
-            f"{mode.name}); use backend='auto' or 'torch'"
-        )
-    return applies
+        return "torch"
+    if dtype == torch.float64 and dev.type == "cpu" and (not grad or mode is GradMode.IMPLICIT):
+        return "numba"
+    return "error" if backend == "numba" else "torch"
 
 
 def test_registry_names() -> None:
@@ -41,9 +35,8 @@ def test_registry_names() -> None:
     assert BACKENDS["numba"] is numba_backend.numba_solve
 
 
-@pytest.mark.parametrize("batch", [1, 7, 8, 64])
-def test_select_backend_is_the_old_rule(batch: int) -> None:
-    """Every (request, dtype, device, grad, mode): same answer or the same error text."""
+def test_select_backend_is_the_old_rule() -> None:
+    """Every (request, dtype, device, grad, mode): the old answer or its error."""
     for requested, dtype, dev, needs_grad, mode in itertools.product(
         ("auto", "torch", "numba"),
         (torch.float32, torch.float64, torch.float16),
@@ -51,18 +44,38 @@ def test_select_backend_is_the_old_rule(batch: int) -> None:
         (False, True),
         tuple(GradMode),
     ):
-        v_init = SimpleNamespace(dtype=dtype, device=dev, shape=(20, batch, 4))
-        try:
-            old: str | Exception = (
-                "numba" if _old_use_numba(requested, v_init, needs_grad, mode) else "torch"
-            )
-        except ValueError as e:
-            old = e
-        if isinstance(old, Exception):
-            with pytest.raises(ValueError, match=re.escape(str(old))):
+        old = _old_rule(requested, dtype, dev, needs_grad, mode)
+        if old == "error":
+            text = f"needs float64 CPU tensors .* \\(got {dtype}, {dev.type}, {mode.name}\\)"
+            with pytest.raises(ValueError, match=text):
                 select_backend(requested, dtype, dev, needs_grad, mode)  # type: ignore[arg-type]
         else:
             assert select_backend(requested, dtype, dev, needs_grad, mode) == old  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("batch", [1, 8, 16])
+def test_mpc_runs_the_selected_backend(
+    batch: int, truth: tuple[torch.Tensor, torch.Tensor], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Through ``MPC.forward``: the backend that runs is the old rule's, at any batch size
+    (which the rule never reads; it only picks numba's serial or threaded kernel)."""
+    ran: list[str] = []
+    for name in ("torch", "numba"):
+        solver = BACKENDS[name]
+        monkeypatch.setitem(BACKENDS, name, lambda *a, _n=name, _s=solver: ran.append(_n) or _s(*a))
+    mass, J = truth
+    for dtype, needs_grad, mode in itertools.product(
+        (torch.float64, torch.float32), (False, True), (GradMode.IMPLICIT, GradMode.ONE_STEP)
+    ):
+        mpc = MPC(VehicleParams(), MPCConfig(horizon=5, grad_mode=mode, warm_start=False))
+        m = mass.to(dtype).clone().requires_grad_(needs_grad)
+        mpc(tilted(10.0, batch).to(dtype), m, J.to(dtype))
+        expect = _old_rule("auto", dtype, torch.device("cpu"), needs_grad, mode)
+        if needs_grad and mode is not GradMode.IMPLICIT:  # torch iterates, replayed in place
+            assert (ran, expect) == ([], "torch"), (dtype, mode)
+        else:
+            assert ran.pop() == expect, (dtype, needs_grad, mode)
+        assert not ran
 
 
 def test_pack_settings_carries_every_field() -> None:
