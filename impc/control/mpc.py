@@ -17,28 +17,29 @@ trajectories with gradients chosen by :class:`~impc.control.gradients.GradMode`.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from typing import Any, Literal, NamedTuple
+from typing import Any, Literal, NamedTuple, Self
 
 import torch
+from pydantic import ConfigDict, Field, model_validator
 from torch import Tensor, nn
 
+from impc.config import StrictConfig
 from impc.control.cost import MU_DIM, CostWeights
-from impc.control.fast_ilqr import numba_solve
-from impc.control.gradients import GradMode, ImplicitMPC, torch_solve
-from impc.control.ilqr import ILQRConfig, SolveResult, gn_step, solve
+from impc.control.gradients import ImplicitMPC
+from impc.control.ilqr.backend import BACKENDS, Backend, select_backend
+from impc.control.ilqr.result import SolveResult
+from impc.control.ilqr.torch_backend import gn_step, solve
 from impc.control.problem import OCPData, OCPStatic, build_problem, rollout, to_wrench
+from impc.control.settings import GradMode, ILQRConfig
 from impc.dynamics.mixer import mixer_matrix
 from impc.dynamics.vehicle import VehicleParams
 from impc.errors import ImpcError
 
 LimitMode = Literal["rotor", "wrench", "none"]
-Backend = Literal["auto", "torch", "numba"]
 
 
-@dataclass(frozen=True)
-class MPCConfig:
-    """MPC settings.
+class MPCConfig(StrictConfig):
+    """MPC settings; immutable.
 
     Attributes:
         horizon: N, number of control intervals.
@@ -53,33 +54,33 @@ class MPCConfig:
         exact_hessian: ``GradMode.IMPLICIT`` keeps the dynamics curvature in the adjoint.
         warm_start: start from the previous call's solution shifted by one step.
         solver: iLQR settings.
-        backend: solve phase: ``"numba"`` (:mod:`impc.control.fast_ilqr`, float64 CPU, no
-            gradient or ``GradMode.IMPLICIT``), ``"torch"`` (:mod:`impc.control.ilqr`, any
-            dtype/device, every grad mode) or ``"auto"`` (numba where it applies, else torch).
+        backend: solve phase: ``"numba"`` (float64 CPU, no gradient or
+            ``GradMode.IMPLICIT``), ``"torch"`` (any dtype/device, every grad mode) or
+            ``"auto"`` (numba where it applies, else torch):
+            :func:`impc.control.ilqr.backend.select_backend`.
     """
+
+    model_config = ConfigDict(frozen=True)
 
     horizon: int = 20
     dt_s: float = 0.02
     limits: LimitMode = "rotor"
     wrench_min: tuple[float, float, float, float] | None = None
     wrench_max: tuple[float, float, float, float] | None = None
-    weights: CostWeights = field(default_factory=CostWeights)
+    weights: CostWeights = Field(default_factory=CostWeights)
     grad_mode: GradMode = GradMode.IMPLICIT
     k_steps: int = 5
     exact_hessian: bool = True
     warm_start: bool = True
-    solver: ILQRConfig = field(default_factory=ILQRConfig)
+    solver: ILQRConfig = Field(default_factory=ILQRConfig)
     backend: Backend = "auto"
 
-    def __post_init__(self) -> None:
+    @model_validator(mode="after")
+    def _check(self) -> Self:
         if self.horizon < 1:
             raise ValueError(f"horizon must be >= 1, got {self.horizon}")
         if not (math.isfinite(self.dt_s) and self.dt_s > 0):
             raise ValueError(f"dt_s must be positive, got {self.dt_s}")
-        if self.limits not in ("rotor", "wrench", "none"):
-            raise ValueError(f"limits must be 'rotor', 'wrench' or 'none', got {self.limits!r}")
-        if self.backend not in ("auto", "torch", "numba"):
-            raise ValueError(f"backend must be 'auto', 'torch' or 'numba', got {self.backend!r}")
         if self.k_steps < 1:
             raise ValueError(f"k_steps must be >= 1, got {self.k_steps}")
         if (self.wrench_min is None) != (self.wrench_max is None):
@@ -88,6 +89,7 @@ class MPCConfig:
             for i, (lo, hi) in enumerate(zip(self.wrench_min, self.wrench_max, strict=True)):
                 if not lo <= hi:
                     raise ValueError(f"wrench_min[{i}] = {lo} exceeds wrench_max[{i}] = {hi}")
+        return self
 
 
 class MPCSolution(NamedTuple):
@@ -309,27 +311,14 @@ class MPC(nn.Module):
         out: Tensor = v_ref.transpose(0, 1).contiguous()
         return out
 
-    def _use_numba(self, v_init: Tensor, needs_grad: bool) -> bool:
-        backend = self.config.backend
-        if backend == "torch":
-            return False
-        applies = v_init.dtype == torch.float64 and v_init.device.type == "cpu"
-        applies = applies and (not needs_grad or self.config.grad_mode is GradMode.IMPLICIT)
-        if backend == "numba" and not applies:
-            raise ValueError(
-                "MPCConfig.backend='numba' needs float64 CPU tensors and, with gradients, "
-                f"grad_mode=IMPLICIT (got {v_init.dtype}, {v_init.device.type}, "
-                f"{self.config.grad_mode.name}); use backend='auto' or 'torch'"
-            )
-        return applies
-
     def _solve(
         self, data: OCPData, static: OCPStatic, v_init: Tensor
     ) -> tuple[Tensor, Tensor, SolveResult]:
         cfg = self.config
         mode = cfg.grad_mode
         needs_grad = torch.is_grad_enabled() and any(t.requires_grad for t in data)
-        solver = numba_solve if self._use_numba(v_init, needs_grad) else torch_solve
+        name = select_backend(cfg.backend, v_init.dtype, v_init.device, needs_grad, mode)
+        solver = BACKENDS[name]
         if not needs_grad:
             with torch.no_grad():
                 res = solver(data, static, v_init, cfg.solver)
