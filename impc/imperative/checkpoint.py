@@ -23,8 +23,9 @@ from impc.errors import ImpcError
 
 if TYPE_CHECKING:
     from impc.dynamics.vehicle import VehicleParams
+    from impc.imperative.config import TrainerConfig
     from impc.imperative.dataset import StepData
-    from impc.imperative.trainer import TrainerConfig, TrainState
+    from impc.imperative.state import TrainState
 
 
 def run_key(cfg: TrainerConfig, data: StepData, nominal: VehicleParams | None = None) -> str:

@@ -29,10 +29,7 @@ seeded random subset (``steps_per_batch``). Deterministic given ``seed``.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import torch
 from torch import Tensor
@@ -52,7 +49,6 @@ from impc.imperative.checkpoint import (
 )
 from impc.imperative.config import Coupling, Objective, TrainerConfig, Variant
 from impc.imperative.dataset import StepData
-from impc.imperative.denoiser import ImuDenoiser
 from impc.imperative.objectives import (
     bilevel_prediction,
     imu_next,
@@ -61,47 +57,9 @@ from impc.imperative.objectives import (
     step_loss,
     supervised_loss,
 )
+from impc.imperative.optim import NonFinite, Progress, optimise
 from impc.imperative.start_rate import start_states
-
-
-@dataclass
-class TrainState:
-    """Everything a checkpoint holds."""
-
-    params: RigidBodyParams
-    denoiser: ImuDenoiser | None
-    optimizer: torch.optim.Adam
-    scheduler: torch.optim.lr_scheduler.LRScheduler
-    generator: torch.Generator
-    iteration: int = 0
-    curves: list[dict[str, float]] = field(default_factory=list)
-
-
-def initial_vehicle(cfg: TrainerConfig, nominal: VehicleParams | None = None) -> VehicleParams:
-    """The initial guess: the nominal vehicle scaled by the configured factors."""
-    return (nominal or VehicleParams()).scaled(cfg.initial_mass_factor, cfg.initial_inertia_factor)
-
-
-def make_state(cfg: TrainerConfig, nominal: VehicleParams | None = None) -> TrainState:
-    """Fresh parameters, network (seeded init) and optimiser."""
-    guess = initial_vehicle(cfg, nominal)
-    params = RigidBodyParams(
-        guess.mass_kg, guess.inertia_kgm2, learn_off_diagonal=cfg.learn_off_diagonal
-    )
-    params.requires_grad_(cfg.learns_params)
-    den = None
-    groups: list[dict[str, Any]] = []
-    if cfg.learns_params:
-        groups.append({"params": list(params.parameters()), "lr": cfg.lr_params})
-    if cfg.uses_denoiser:
-        with torch.random.fork_rng():
-            torch.manual_seed(cfg.seed)
-            den = ImuDenoiser(cfg.denoiser)
-        groups.append({"params": list(den.parameters()), "lr": cfg.lr_network})
-    opt = torch.optim.Adam(groups)
-    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, cfg.iterations, eta_min=0.0)
-    gen = torch.Generator().manual_seed(cfg.seed)
-    return TrainState(params, den, opt, sched, gen)
+from impc.imperative.state import TrainState, initial_vehicle, make_state
 
 
 def param_errors(params: RigidBodyParams, truth: VehicleParams | None) -> dict[str, float]:
@@ -209,9 +167,6 @@ def batch_loss(
     return loss, batch
 
 
-Progress = Callable[[int, int, dict[str, float]], None]
-
-
 def train(
     data: StepData,
     cfg: TrainerConfig,
@@ -258,28 +213,30 @@ def train(
         mpc = MPC(nominal or VehicleParams(), MPCConfig(
             horizon=cfg.mpc_horizon, dt_s=data.dt_ctrl_s, warm_start=False))  # fmt: skip
     start, stop = state.iteration, cfg.iterations if until is None else min(until, cfg.iterations)
-    for it in range(start, stop):
-        state.optimizer.zero_grad()
-        try:
-            loss, _ = batch_loss(cfg, state, data, mpc)
-            value = float(loss.detach())
-        except (RuntimeError, ValueError):  # e.g. a singular inertia after a divergent step
-            value = math.nan
-        if not math.isfinite(value):
-            where = ""
-            if checkpoint is not None:
-                where = f"; last good checkpoint (iteration {state.iteration}) kept in {checkpoint}"
-            raise ImpcError(f"non-finite loss {value} at batch {it}{where}")
-        loss.backward()  # type: ignore[no-untyped-call]
-        state.optimizer.step()
-        state.scheduler.step()
-        state.iteration = it + 1
-        row = {"iteration": float(it + 1), "loss": value} | param_errors(state.params, truth)
-        state.curves.append(row)
-        if checkpoint is not None and (state.iteration % cfg.checkpoint_every == 0):
-            save_checkpoint(state, checkpoint, key=key)
+    run = state  # narrowed for the closures
+
+    def on_row(row: dict[str, float]) -> None:
+        run.iteration = int(row["iteration"])
+        run.curves.append(row)
+        if checkpoint is not None and (run.iteration % cfg.checkpoint_every == 0):
+            save_checkpoint(run, checkpoint, key=key)
         if progress is not None:
-            progress(state.iteration, stop, row)
+            progress(run.iteration, stop, row)
+
+    def where() -> str:
+        if checkpoint is None:
+            return ""
+        return f"; last good checkpoint (iteration {run.iteration}) kept in {checkpoint}"
+
+    optimise(
+        state.optimizer,
+        state.scheduler,
+        range(start, stop),
+        lambda it: (batch_loss(cfg, run, data, mpc)[0], {}),
+        on_row,
+        metrics=lambda: param_errors(run.params, truth),
+        stop=NonFinite("loss", "batch", ImpcError, (RuntimeError, ValueError), where),
+    )
     return state
 
 

@@ -19,7 +19,6 @@ velocity comes from a 10 Hz topic). Deterministic given ``seed``.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -30,6 +29,7 @@ from impc.estimation.preintegration import rotation_error
 from impc.estimation.strapdown import integrate
 from impc.imperative.denoiser import ImuDenoiser
 from impc.imperative.objectives import robust
+from impc.imperative.optim import NonFinite, Progress, fit
 from impc.io.flight import FlightLog
 from impc.reallog.config import RealAttitudeConfig
 from impc.reallog.steps import (
@@ -40,8 +40,6 @@ from impc.reallog.steps import (
     split_time_ns,
     truth_rotations,
 )
-
-Progress = Callable[[int, int, dict[str, float]], None]
 
 
 @dataclass(frozen=True)
@@ -113,26 +111,17 @@ def train_supervised(
     with torch.random.fork_rng():
         torch.manual_seed(cfg.seed)
         den = ImuDenoiser(cfg.denoiser)
-    opt = torch.optim.Adam(den.parameters(), lr=cfg.lr_network)
-    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, cfg.iterations, eta_min=0.0)
     imu_train = tt.track.imu[: tt.split]
-    curves: list[dict[str, float]] = []
-    for it in range(cfg.iterations):
-        opt.zero_grad()
+
+    def loss_fn(it: int) -> tuple[Tensor, dict[str, float]]:
         pre = preintegrate_periods(den(imu_train).imu, tt.track.dt_s, periods)
         e = rotation_error(pre.delta_R, dR_true)[keep]
         r = cfg.attitude_weight * torch.sqrt((e * e).sum(-1) + 1e-24)
-        loss = robust(r, cfg.robust, cfg.huber_delta).mean()
-        value = float(loss.detach())
-        if not math.isfinite(value):
-            raise ValueError(f"non-finite supervised loss {value} at iteration {it}")
-        loss.backward()  # type: ignore[no-untyped-call]
-        opt.step()
-        sched.step()
-        row = {"iteration": float(it + 1), "loss": value}
-        curves.append(row)
-        if progress is not None:
-            progress(it + 1, cfg.iterations, row)
+        return robust(r, cfg.robust, cfg.huber_delta).mean(), {}
+
+    groups = [{"params": list(den.parameters()), "lr": cfg.lr_network}]
+    curves = fit(groups, cfg.iterations, loss_fn, progress=progress,
+                 stop=NonFinite("supervised loss"))  # fmt: skip
     return den, curves
 
 

@@ -31,7 +31,6 @@ the raw IMU (the gains' quality) and against the denoised IMU (self-consistency)
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -42,6 +41,7 @@ from impc.dynamics.rotation import so3_exp
 from impc.estimation.preintegration import preintegrate, rotation_error
 from impc.imperative.denoiser import ImuDenoiser
 from impc.imperative.objectives import LossConfig, robust
+from impc.imperative.optim import NonFinite, Progress, fit
 from impc.io.flight import FlightLog
 from impc.reallog.config import RealReplayConfig
 from impc.reallog.effectiveness import (
@@ -62,8 +62,6 @@ from impc.reallog.steps import (
     periods_between,
     preintegrate_periods,
 )
-
-Progress = Callable[[int, int, dict[str, float]], None]
 
 
 @dataclass(frozen=True)
@@ -185,35 +183,26 @@ def train_replay(
         torch.manual_seed(cfg.seed)
         den = ImuDenoiser(cfg.denoiser)
     gm = GainsModule(fit_gains(data.steps, eff), eff.thrust_offset)
-    opt = torch.optim.Adam([
-        {"params": list(den.parameters()), "lr": cfg.lr_network},
-        {"params": [p for p in gm.parameters() if p.requires_grad], "lr": cfg.lr_gains},
-    ])  # fmt: skip
-    sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, cfg.iterations, eta_min=0.0)
     k_all, n_train = _pairs(data.periods.n, eff.delay_steps, eff.holdout_fraction)
     k = k_all[:n_train]
     # the network sees only samples up to the end of the last training period (causal)
     last = int(data.periods.index[k[-1] + 1, -1]) + 1
     imu_train = data.track.imu[:last]
     gen = torch.Generator().manual_seed(cfg.seed)
-    curves: list[dict[str, float]] = []
-    for it in range(cfg.iterations):
-        opt.zero_grad()
+
+    def loss_fn(it: int) -> tuple[Tensor, dict[str, float]]:
         kb = k
         if 0 < cfg.pairs_per_batch < n_train:
             kb = k[torch.randperm(n_train, generator=gen)[: cfg.pairs_per_batch].sort().values]
-        loss, parts = replay_loss(replay_terms(den(imu_train).imu, data, gm, eff, kb), cfg.loss)
-        value = float(loss.detach())
-        if not math.isfinite(value):
-            raise ValueError(f"non-finite replay loss {value} at iteration {it}")
-        loss.backward()  # type: ignore[no-untyped-call]
-        opt.step()
-        sched.step()
-        row = {"iteration": float(it + 1), "loss": value} | parts
-        row["thrust_gain_m_s2"] = float(gm.thrust.detach())
-        curves.append(row)
-        if progress is not None:
-            progress(it + 1, cfg.iterations, row)
+        return replay_loss(replay_terms(den(imu_train).imu, data, gm, eff, kb), cfg.loss)
+
+    groups = [
+        {"params": list(den.parameters()), "lr": cfg.lr_network},
+        {"params": [p for p in gm.parameters() if p.requires_grad], "lr": cfg.lr_gains},
+    ]
+    curves = fit(groups, cfg.iterations, loss_fn, progress=progress,
+                 metrics=lambda: {"thrust_gain_m_s2": float(gm.thrust.detach())},
+                 stop=NonFinite("replay loss"))  # fmt: skip
     with torch.no_grad():
         imu = den(data.track.imu).imu
     return ReplayResult(den, gm.gains(), imu, curves)
