@@ -28,6 +28,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import yaml
 
@@ -35,8 +36,9 @@ ROOT = Path(__file__).resolve().parents[1]
 SETTINGS = {"pinned": {}, "unpinned": {"IMPC_PIN_CPU": "0"}}
 
 
-def _workdir(base: Path) -> Path:
-    work = base / "work"
+def smoke_workdir(work: Path, trainer: dict[str, Any] | None = None) -> Path:
+    """A fresh ``work`` folder: one 1 s 20° tilt scenario, 2 train and 1 test flights of it,
+    the smoke params (``trainer`` overrides ``train.trainer``); also the code-path test's."""
     shutil.rmtree(work, ignore_errors=True)
     (work / "scenarios").mkdir(parents=True)
     scen = {"name": "tilt_short", "duration_s": 1.0, "initial_euler_deg": [20, 20, 20]}
@@ -45,6 +47,8 @@ def _workdir(base: Path) -> Path:
     p["paths"] |= {"scenarios_dir": "scenarios", "sim_dir": "sim", "models_dir": "models"}
     p["generate"]["train"] = {"scenarios": ["tilt_short"], "flights_per_scenario": 2}
     p["generate"]["test"] = {"scenarios": ["tilt_short"], "flights_per_scenario": 1}
+    if trainer:
+        p["train"]["trainer"] |= trainer
     (work / "params.yaml").write_text(yaml.safe_dump(p, sort_keys=False))
     return work
 
@@ -85,7 +89,7 @@ def child(work: Path) -> dict[str, float]:
 def _run_child(setting: str, base: Path) -> dict[str, float]:
     env = {k: v for k, v in os.environ.items() if k != "IMPC_PIN_CPU"} | SETTINGS[setting]
     env["PYTHONPATH"] = str(ROOT)
-    work = _workdir(base / setting)
+    work = smoke_workdir(base / setting / "work")
     res = subprocess.run([sys.executable, __file__, "--child", str(work)], env=env,
                          capture_output=True, text=True, check=True)  # fmt: skip
     out: dict[str, float] = json.loads(res.stdout.strip().splitlines()[-1])

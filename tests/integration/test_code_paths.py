@@ -11,15 +11,16 @@ iLQR MPC for a second target costs minutes.
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import os
 import subprocess
 import sys
 from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 import pytest
-import yaml
 
 from impc import runtime
 
@@ -36,17 +37,14 @@ FORCED = {
 }
 
 
-def _workdir(base: Path) -> Path:
-    (base / "scenarios").mkdir(parents=True)
-    scen = {"name": "tilt_short", "duration_s": 1.0, "initial_euler_deg": [20, 20, 20]}
-    (base / "scenarios" / "tilt_short.yaml").write_text(yaml.safe_dump(scen))
-    p = yaml.safe_load((ROOT / "pipeline" / "params-smoke.yaml").read_text())
-    p["paths"] |= {"scenarios_dir": "scenarios", "sim_dir": "sim", "models_dir": "models"}
-    p["generate"]["train"] = {"scenarios": ["tilt_short"], "flights_per_scenario": 2}
-    p["generate"]["test"] = {"scenarios": ["tilt_short"], "flights_per_scenario": 1}
-    p["train"]["trainer"] |= {"iterations": 3}
-    (base / "params.yaml").write_text(yaml.safe_dump(p, sort_keys=False))
-    return base
+def _bench() -> ModuleType:
+    """benchmarks/pin_bench.py (its ``smoke_workdir`` writes the same small study)."""
+    spec = importlib.util.spec_from_file_location("pin_bench", ROOT / "benchmarks" / "pin_bench.py")
+    assert spec is not None
+    assert spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
 
 
 @pytest.fixture(scope="module")
@@ -54,9 +52,10 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict[str, object
     base = tmp_path_factory.mktemp("paths")
     clean = {k: v for k, v in os.environ.items() if k not in runtime.PINS}
     clean.pop(runtime.OPT_OUT_VAR, None)
+    smoke_workdir = _bench().smoke_workdir
     procs = {}
     for name, env in FORCED.items():  # all at once: each waits mostly on its imports
-        work = _workdir(base / name)
+        work = smoke_workdir(base / name, {"iterations": 3})
         procs[name] = subprocess.Popen(
             [sys.executable, str(PROBE), str(work), str(work / "out.json")]
             + (["--sim-only"] if name in SIM_ONLY else []),
