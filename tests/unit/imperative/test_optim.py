@@ -12,9 +12,11 @@ from impc.errors import ImpcError
 from impc.imperative.optim import NonFinite, adam_cosine, fit, optimise
 
 
-def _model() -> nn.Module:
+def _model() -> tuple[nn.Sequential, nn.Linear, nn.Linear]:
+    """A small network (seeded init), its first layer and its head."""
     torch.manual_seed(3)
-    return nn.Sequential(nn.Linear(4, 8), nn.Tanh(), nn.Linear(8, 1)).double()
+    first, head = nn.Linear(4, 8), nn.Linear(8, 1)
+    return nn.Sequential(first, nn.Tanh(), head).double(), first, head
 
 
 def _data() -> tuple[Tensor, Tensor]:
@@ -28,9 +30,9 @@ def test_fit_is_the_hand_written_loop_bit_for_bit() -> None:
     x, y = _data()
     iterations = 7
 
-    ref = _model()
-    opt = torch.optim.Adam([{"params": list(ref[0].parameters()), "lr": 0.01},
-                            {"params": list(ref[2].parameters()), "lr": 0.003}])  # fmt: skip
+    ref, ref_first, ref_head = _model()
+    opt = torch.optim.Adam([{"params": list(ref_first.parameters()), "lr": 0.01},
+                            {"params": list(ref_head.parameters()), "lr": 0.003}])  # fmt: skip
     sched = torch.optim.lr_scheduler.CosineAnnealingLR(opt, iterations, eta_min=0.0)
     gen = torch.Generator().manual_seed(1)
     want: list[dict[str, float]] = []
@@ -39,12 +41,12 @@ def test_fit_is_the_hand_written_loop_bit_for_bit() -> None:
         idx = torch.randperm(32, generator=gen)[:10]
         loss = (ref(x[idx]) - y[idx]).pow(2).mean()
         value = float(loss.detach())
-        loss.backward()  # type: ignore[no-untyped-call]
+        loss.backward()
         opt.step()
         sched.step()
-        want.append({"iteration": float(it + 1), "loss": value, "w": float(ref[2].bias)})
+        want.append({"iteration": float(it + 1), "loss": value, "w": float(ref_head.bias)})
 
-    got_model = _model()
+    got_model, got_first, got_head = _model()
     gen2 = torch.Generator().manual_seed(1)
 
     def loss_fn(it: int) -> tuple[Tensor, dict[str, float]]:
@@ -52,10 +54,10 @@ def test_fit_is_the_hand_written_loop_bit_for_bit() -> None:
         return (got_model(x[idx]) - y[idx]).pow(2).mean(), {}
 
     seen: list[tuple[int, int]] = []
-    groups = [{"params": list(got_model[0].parameters()), "lr": 0.01},
-              {"params": list(got_model[2].parameters()), "lr": 0.003}]  # fmt: skip
+    groups = [{"params": list(got_first.parameters()), "lr": 0.01},
+              {"params": list(got_head.parameters()), "lr": 0.003}]  # fmt: skip
     got = fit(groups, iterations, loss_fn, progress=lambda d, t, _: seen.append((d, t)),
-              metrics=lambda: {"w": float(got_model[2].bias)})  # fmt: skip
+              metrics=lambda: {"w": float(got_head.bias)})  # fmt: skip
     assert got == want
     assert seen == [(i + 1, iterations) for i in range(iterations)]
     for a, b in zip(ref.parameters(), got_model.parameters(), strict=True):
