@@ -20,7 +20,7 @@ import math
 from typing import Any, Literal, NamedTuple, Self
 
 import torch
-from pydantic import ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 from torch import Tensor, nn
 
 from impc.config import StrictConfig
@@ -59,8 +59,6 @@ class MPCConfig(StrictConfig):
             ``"auto"`` (numba where it applies, else torch):
             :func:`impc.control.ilqr.backend.select_backend`.
     """
-
-    model_config = ConfigDict(frozen=True)
 
     horizon: int = 20
     dt_s: float = 0.02

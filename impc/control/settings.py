@@ -15,7 +15,7 @@ from __future__ import annotations
 import enum
 from typing import Self
 
-from pydantic import ConfigDict, model_validator
+from pydantic import model_validator
 
 from impc.config import StrictConfig
 
@@ -54,8 +54,6 @@ class ILQRConfig(StrictConfig):
         qp_armijo: c₁ of the box QP's projected line search.
         qp_steps: the box QP's step lengths (the last is always accepted).
     """
-
-    model_config = ConfigDict(frozen=True)
 
     max_iterations: int = 50
     tol_step: float = 1e-3
