@@ -10,13 +10,14 @@ the ground is lost and frozen, as in our simulator.
 
 Not carried over from our simulator, on purpose (RotorPy is the independent model): our
 input noise and 1 kHz attitude noise, our drag equation and its centre-of-pressure torque.
-:func:`fly_rotorpy` returns our :class:`~impc.sim.simulator.SimResult`, so every metric and
-figure of the evaluation applies unchanged.
+:class:`RotorPyPlant` is a :class:`~impc.sim.plant.Plant`: :func:`fly_rotorpy` flies it with
+our one loop (:func:`~impc.sim.loop.fly_plant`) and returns our
+:class:`~impc.sim.plant.SimResult`, so every metric and figure of the evaluation applies
+unchanged.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 
@@ -24,15 +25,16 @@ import numpy as np
 import numpy.typing as npt
 import torch
 
-from impc.dynamics.rotation import quat_to_matrix
-from impc.estimation.strapdown_fast import FastStrapdown
+from impc.dynamics.state import GRAVITY_M_S2
 from impc.rotorpy.imu import imu_bank
 from impc.rotorpy.physics import RotorPyPhysics, hover_state
 from impc.rotorpy.rng import LegacyStream, stream_seed
 from impc.rotorpy.vehicle import ROTORPY_GRAVITY_M_S2, Airframe
 from impc.rotorpy.wind import GustWind, RotorPyWind, sample_wind
 from impc.sim.config import FlightSpec, ImuSource, SimConfig
-from impc.sim.simulator import Controller, EstimatorFactory, SimResult, initial_state
+from impc.sim.loop import fly_plant
+from impc.sim.plant import Controller, EstimatorFactory, PlantFactory, SimResult
+from impc.sim.simulator import initial_state
 
 F64 = npt.NDArray[np.float64]
 WindFactory = Callable[[FlightSpec], RotorPyWind]
@@ -95,6 +97,107 @@ def _aero_wrench(s: F64, vdot: F64, wdot: F64, af: Airframe) -> F64:
     return np.concatenate((force, torque), -1)
 
 
+class RotorPyPlant:
+    """RotorPy's vehicle as a :class:`~impc.sim.plant.Plant`: its dynamics at 1 kHz in the
+    flights' winds, its IMU (or ours) at 200 Hz; the command goes to it as ``cmd_ctbm``.
+
+    Args:
+        flights: the flights (one duration).
+        duration_s: their duration, s.
+        af: the airframe (RotorPy parameters; its ``vehicle`` is only described).
+        cfg: rates, IMU noise, IMU unit (our input and attitude noise and drag: not used).
+        imu: RotorPy's IMU at Epson grade, or our Epson model (:mod:`impc.rotorpy.imu`).
+        wind: builds each flight's RotorPy wind object (drawn from stream 3 of its seed).
+    """
+
+    logs_seen_estimate = True
+    gravity_m_s2 = GRAVITY_M_S2  # the estimator's standard gravity, not RotorPy's 9.81
+
+    def __init__(
+        self,
+        flights: Sequence[FlightSpec],
+        duration_s: float,
+        af: Airframe,
+        cfg: SimConfig,
+        imu: ImuSource = ImuSource.ROTORPY,
+        wind: WindFactory = scenario_wind,
+    ) -> None:
+        B, dt = len(flights), cfg.physics_dt_s
+        self.af, self.cfg = af, cfg
+        n_ctrl = round(duration_s * cfg.control_rate_hz)
+        n_imu = n_ctrl * cfg.imu_per_control
+        n_phys = n_imu * cfg.steps_per_imu
+        self.state = np.stack([initial_state(f.scenario) for f in flights])  # [r, v, q_wxyz, ω]
+        seeds = [f.seed for f in flights]
+        self.winds = np.stack(
+            [sample_wind(wind(f), LegacyStream(stream_seed(f.seed, 3)), n_phys, dt)
+             for f in flights]
+        )  # (B, n_phys, 3)  # fmt: skip
+        self.sensors = imu_bank(
+            imu, seeds, cfg.imu, cfg.imu_unit_seed, cfg.imu_rate_hz, cfg.noise_free
+        )
+        self.gyro_cov, self.accel_cov = self.sensors.gyro_cov, self.sensors.accel_cov
+        self.rec = np.empty((B, n_imu + 1, 20))
+        self.acc = np.empty((B, n_imu + 1, 6))
+        self.hover = np.array([af.quad_params["mass"] * ROTORPY_GRAVITY_M_S2, 0.0, 0.0, 0.0])
+        self.phys: RotorPyPhysics | None = None
+
+    @contextmanager
+    def running(self) -> Iterator[None]:
+        """One torch thread, and RotorPy's vehicles built at rest at the initial states."""
+        with torch_threads(1):
+            s0 = self.state
+            q_xyzw = np.concatenate((s0[:, 7:10], s0[:, 6:7]), -1)
+            qp = self.af.quad_params
+            self.phys = RotorPyPhysics(qp, hover_state(s0[:, 0:3], q_xyzw, qp))
+            s, vd, wd = self.phys.sample()
+            self.rec[:, 0], self.acc[:, 0] = s, np.concatenate((vd, wd), -1)
+            yield
+
+    def command(self, wrench_cmd: F64) -> F64:
+        """The wrench as is (RotorPy allocates and clips it to its rotor speeds)."""
+        return wrench_cmd.copy()
+
+    def advance(self, k: int, u: F64, alive: npt.NDArray[np.bool_]) -> tuple[F64, F64, F64]:
+        """Hold ``u`` as ``cmd_ctbm`` for a period of RK4 steps; the IMU samples the truth."""
+        phys, cfg = self.phys, self.cfg
+        if phys is None:
+            raise RuntimeError("advance: outside running()")
+        n_sub, n_rec, dt = cfg.steps_per_imu, cfg.imu_per_control, cfg.physics_dt_s
+        rec, acc = self.rec, self.acc
+        phys.command(u[:, 0], u[:, 1:4])
+        frozen = phys.s.numpy().copy()
+        for j in range(n_rec):
+            for i in range(n_sub):
+                phys.step(dt, self.winds[:, (k * n_rec + j) * n_sub + i])
+            phys.freeze(~alive, frozen)
+            s, vd, wd = phys.sample()
+            i_rec = k * n_rec + j + 1
+            rec[:, i_rec], acc[:, i_rec] = s, np.concatenate((vd, wd), -1)
+        sl = slice(k * n_rec + 1, (k + 1) * n_rec + 1)
+        g, a = self.sensors.measure(
+            rec[:, sl, 6:10], rec[:, sl, 10:13], acc[:, sl, 0:3], acc[:, sl, 3:6]
+        )
+        truth = _to_ours(rec[:, sl])
+        self.state = truth[:, -1]
+        return truth, g, a
+
+    def disturbance(self, n_imu: int, lost: npt.NDArray[np.bool_]) -> F64:
+        """What RotorPy's aerodynamics added (lost flights: 0 where not finite)."""
+        s = slice(1, n_imu + 1)
+        dist = _aero_wrench(self.rec[:, s], self.acc[:, s, 0:3], self.acc[:, s, 3:6], self.af)
+        dist[lost] = np.where(np.isfinite(dist[lost]), dist[lost], 0.0)
+        return dist
+
+
+def rotorpy_plant(
+    af: Airframe, cfg: SimConfig, imu: ImuSource = ImuSource.ROTORPY,
+    wind: WindFactory = scenario_wind,
+) -> PlantFactory:  # fmt: skip
+    """The :class:`RotorPyPlant` factory of airframe ``af``."""
+    return lambda flights, duration_s: RotorPyPlant(flights, duration_s, af, cfg, imu, wind)
+
+
 def fly_rotorpy(
     flights: Sequence[FlightSpec],
     controller: Controller,
@@ -105,100 +208,18 @@ def fly_rotorpy(
     wind: WindFactory = scenario_wind,
     progress: Callable[[int], None] | None = None,
 ) -> SimResult:
-    """Fly ``flights`` together in RotorPy under ``controller`` and record them.
-
-    Args:
-        flights: the flights; all with the same ``scenario.duration_s``.
-        controller: the controller (reset to the batch size here).
-        af: the airframe (RotorPy parameters; its ``vehicle`` is only described).
-        config: rates, IMU noise, IMU unit, lost-control tilt; its input and attitude noise
-            and drag parameters are ours and not used here.
-        imu: RotorPy's IMU at Epson grade, or our Epson model (:mod:`impc.rotorpy.imu`).
-        estimator: builds the onboard estimator (default: classic strapdown integrator).
-        wind: builds each flight's RotorPy wind object (drawn from stream 3 of its seed).
-        progress: called with the number of control periods done, after each period.
-    """
+    """Fly ``flights`` together in RotorPy under ``controller`` and record them
+    (:func:`~impc.sim.loop.fly_plant` with a :class:`RotorPyPlant`; arguments as there)."""
     cfg = config or SimConfig()
-    durations = {f.scenario.duration_s for f in flights}
-    if not flights or len(durations) != 1:
-        raise ValueError(f"flights: need a non-empty batch of one duration, got {durations}")
-    B, dt = len(flights), cfg.physics_dt_s
-    n_ctrl = round(durations.pop() * cfg.control_rate_hz)
-    n_sub, n_rec = cfg.steps_per_imu, cfg.imu_per_control
-    n_imu, n_phys = n_ctrl * n_rec, n_ctrl * n_rec * n_sub
-    s0_ours = np.stack([initial_state(f.scenario) for f in flights])  # [r, v, q_wxyz, ω]
-    q_xyzw = np.concatenate((s0_ours[:, 7:10], s0_ours[:, 6:7]), -1)
-    seeds = [f.seed for f in flights]
-    winds = np.stack(
-        [sample_wind(wind(f), LegacyStream(stream_seed(f.seed, 3)), n_phys, dt) for f in flights]
-    )  # (B, n_phys, 3)
-    sensors = imu_bank(imu, seeds, cfg.imu, cfg.imu_unit_seed, cfg.imu_rate_hz, cfg.noise_free)
-    R0 = quat_to_matrix(torch.from_numpy(s0_ours[:, 6:10])).numpy()
-    make = estimator or (lambda R, v, p: FastStrapdown(R, v, p))
-    est = make(R0, np.zeros((B, 3)), s0_ours[:, 0:3].copy())
-    rec = np.empty((B, n_imu + 1, 20))
-    acc = np.empty((B, n_imu + 1, 6))
-    gyro, accel = np.empty((B, n_imu, 3)), np.empty((B, n_imu, 3))
-    est_log, ctrl_log = np.empty((B, n_ctrl, 12)), np.empty((B, n_ctrl, 4))
-    alive, lost_t = np.ones(B, dtype=np.bool_), np.full(B, np.nan)
-    cos_lost = math.cos(math.radians(cfg.lost_tilt_deg))
-    hover = np.array([af.quad_params["mass"] * ROTORPY_GRAVITY_M_S2, 0.0, 0.0, 0.0])
-    controller.reset(B)
-    with torch_threads(1):
-        phys = RotorPyPhysics(af.quad_params, hover_state(s0_ours[:, 0:3], q_xyzw, af.quad_params))
-        s, vd, wd = phys.sample()
-        rec[:, 0], acc[:, 0] = s, np.concatenate((vd, wd), -1)
-        for k in range(n_ctrl):
-            x_est = np.where(alive[:, None], est.state12(), 0.0)
-            u = controller(k / cfg.control_rate_hz, torch.from_numpy(x_est))
-            u_np = u.detach().to(torch.float64).numpy().copy()
-            if not np.isfinite(u_np).all():
-                raise ValueError(
-                    f"controller: non-finite wrench at t = {k / cfg.control_rate_hz} s"
-                )
-            u_np[~alive] = hover
-            est_log[:, k], ctrl_log[:, k] = x_est, u_np
-            phys.command(u_np[:, 0], u_np[:, 1:4])
-            frozen = phys.s.numpy().copy()
-            for j in range(n_rec):
-                for i in range(n_sub):
-                    step = (k * n_rec + j) * n_sub + i
-                    phys.step(dt, winds[:, step])
-                phys.freeze(~alive, frozen)
-                s, vd, wd = phys.sample()
-                i_rec = k * n_rec + j + 1
-                rec[:, i_rec], acc[:, i_rec] = s, np.concatenate((vd, wd), -1)
-            sl = slice(k * n_rec + 1, (k + 1) * n_rec + 1)
-            g, a = sensors.measure(
-                rec[:, sl, 6:10], rec[:, sl, 10:13], acc[:, sl, 0:3], acc[:, sl, 3:6]
-            )
-            gyro[:, sl.start - 1 : sl.stop - 1], accel[:, sl.start - 1 : sl.stop - 1] = g, a
-            est.update_block(np.ascontiguousarray(g), np.ascontiguousarray(a), 1 / cfg.imu_rate_hz)
-            q = rec[:, sl.stop - 1, 6:10]
-            cos_tilt = 1.0 - 2.0 * (q[:, 0] ** 2 + q[:, 1] ** 2)
-            newly = alive & ((cos_tilt < cos_lost) | (rec[:, sl.stop - 1, 2] <= 0.0))
-            lost_t[newly] = (k + 1) / cfg.control_rate_hz
-            alive &= ~newly
-            if progress is not None:
-                progress(k + 1)
-    t_gt = np.arange(n_imu + 1, dtype=np.int64) * round(1e9 / cfg.imu_rate_hz)
-    dist = _aero_wrench(rec[:, 1:], acc[:, 1:, 0:3], acc[:, 1:, 3:6], af)
-    dist[~alive] = np.where(np.isfinite(dist[~alive]), dist[~alive], 0.0)
-    return SimResult(
-        t_gt_ns=t_gt,
-        t_imu_ns=t_gt[1:].copy(),
-        t_ctrl_ns=np.arange(n_ctrl, dtype=np.int64) * round(1e9 / cfg.control_rate_hz),
-        gt_state=_to_ours(rec),
-        gyro_rad_s=gyro,
-        accel_m_s2=accel,
-        estimate=est_log,
-        control=ctrl_log,
-        disturbance=dist,
-        lost=~alive,
-        lost_time_s=lost_t,
-        gyro_cov=sensors.gyro_cov,
-        accel_cov=sensors.accel_cov,
-    )
+    return fly_plant(flights, rotorpy_plant(af, cfg, imu, wind), controller, cfg, estimator,
+                     progress)  # fmt: skip
 
 
-__all__ = ["WindFactory", "fly_rotorpy", "scenario_wind", "torch_threads"]
+__all__ = [
+    "RotorPyPlant",
+    "WindFactory",
+    "fly_rotorpy",
+    "rotorpy_plant",
+    "scenario_wind",
+    "torch_threads",
+]
