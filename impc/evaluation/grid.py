@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Iterator, Sequence
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import dataclass, field
+from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -13,13 +13,16 @@ import polars as pl
 from torch import Tensor
 
 from impc.dynamics.vehicle import VehicleParams
+from impc.evaluation.stacked import StackedController, stacked_estimator
 from impc.evaluation.variants import Flyable
 from impc.metrics.flight import flight_metrics
 from impc.scale.executor import DoneHook, Executor, LocalExecutor
 from impc.scale.shards import shard_indices
 from impc.sim.config import FlightSpec, SimConfig
+from impc.sim.loop import fly_plant
+from impc.sim.plant import Controller, Estimator, EstimatorFactory, PlantFactory, SimResult
 from impc.sim.scenario import Scenario, WindSpec
-from impc.sim.simulator import Controller, Estimator, EstimatorFactory, SimResult, fly
+from impc.sim.simulator import fly, rigid_body_plant
 
 F64 = npt.NDArray[np.float64]
 
@@ -62,20 +65,145 @@ def duration_batches(
         yield idx, specs
 
 
-@dataclass(frozen=True)
-class VariantBatch:
-    """One shard of the grid: one variant over one duration batch of cells × seeds."""
+class GridPlant(Protocol):
+    """A plant the grid flies, and what its flights' rows carry besides the metrics.
 
-    flyable: Flyable
-    flights: tuple[FlightSpec, ...]
+    ``stacked``: every variant of a shard in one batch (each on its own slice; RotorPy,
+    whose batched dynamics cost little more for 500 vehicles than for 50), else one shard
+    per variant. ``label``: the leading columns of every row (e.g. the airframe).
+    """
+
+    @property
+    def stacked(self) -> bool:
+        """Every variant of a shard in one batch."""
+
+    @property
+    def label(self) -> dict[str, Any]:
+        """The leading columns of every row."""
+
+    def factory(self, sim: SimConfig) -> PlantFactory:
+        """The plant factory under ``sim``."""
+
+    def extra_columns(
+        self, res: SimResult, specs: Sequence[FlightSpec], sim: SimConfig
+    ) -> list[dict[str, Any]]:
+        """Trailing columns of each flight of ``res`` (``specs``: one variant's flights)."""
+
+
+@dataclass(frozen=True)
+class RigidBodyGrid:
+    """Our simulator flying ``truth``: one shard per variant, no extra columns."""
+
     truth: VehicleParams
+    stacked: bool = False
+    label: dict[str, Any] = field(default_factory=dict)
+
+    def factory(self, sim: SimConfig) -> PlantFactory:
+        """:func:`~impc.sim.simulator.rigid_body_plant` of the truth."""
+        return rigid_body_plant(self.truth, sim)
+
+    def extra_columns(
+        self, res: SimResult, specs: Sequence[FlightSpec], sim: SimConfig
+    ) -> list[dict[str, Any]]:
+        """None."""
+        return [{} for _ in range(len(res.lost))]
+
+
+@dataclass(frozen=True)
+class CellBatch:
+    """One shard of the grid: variants (one, or all when stacked) over cells × seeds."""
+
+    flyables: tuple[Flyable, ...]
+    flights: tuple[FlightSpec, ...]
+    plant: GridPlant
     sim: SimConfig
 
 
-def fly_variant_batch(job: VariantBatch) -> SimResult:
-    """Fly one :class:`VariantBatch` with a fresh controller of its variant."""
-    return fly(list(job.flights), job.flyable.make_controller(), job.truth, job.sim,
-               estimator=job.flyable.estimator)  # fmt: skip
+def fly_cell_batch(job: CellBatch) -> SimResult:
+    """Fly one :class:`CellBatch` with fresh controllers (stacked: every variant at once)."""
+    specs = list(job.flights)
+    if job.plant.stacked:
+        n = len(specs)
+        ctrl: Controller = StackedController([(fl.make_controller(), n) for fl in job.flyables])
+        est = stacked_estimator([(fl.estimator, n) for fl in job.flyables])
+        specs = specs * len(job.flyables)
+    else:
+        (fl,) = job.flyables
+        ctrl, est = fl.make_controller(), fl.estimator
+    return fly_plant(specs, job.plant.factory(job.sim), ctrl, job.sim, est)
+
+
+Flown = tuple[list[list[dict[str, Any]]], list[dict[tuple[str, float], SimResult]]]
+"""Per variant: its rows per duration batch, and its kept cells' results."""
+
+
+def fly_grid(
+    fleets: Sequence[tuple[GridPlant, Sequence[Flyable]]],
+    cells: Sequence[Cell],
+    seeds_per_cell: int,
+    sim: SimConfig,
+    stage_seed: int,
+    keep: Callable[[Cell], bool] = lambda c: False,
+    shard_flights: int | None = None,
+    executor: Executor | None = None,
+    on_done: DoneHook | None = None,
+) -> list[Flown]:
+    """Fly every cell × seed with each (plant, variants) and score the flights.
+
+    Shards (per plant in order; stacked: per duration batch, else per variant and duration
+    batch; each duration batch cut every ``shard_flights`` flights, None: uncut) run on
+    ``executor`` (default: this process); ``on_done`` is called with a shard's index as it
+    finishes. The cut depends on the params only, never the executor.
+
+    Returns:
+        Per plant: per variant, one row per flight (the plant's label, variant, kind, level,
+        seed, the DESIGN §5 metrics, the plant's extra columns) per duration batch, and the
+        simulation results of the cells ``keep`` selects (for figures).
+    """
+    batches = list(duration_batches(cells, stage_seed, seeds_per_cell))
+    cuts = [shard_indices([0] * len(specs), shard_flights) for _, specs in batches]
+    groups: list[tuple[int, GridPlant, int, tuple[Flyable, ...]]] = []  # fleet, first variant
+    for f, (gp, fls) in enumerate(fleets):
+        if gp.stacked:
+            groups.append((f, gp, 0, tuple(fls)))
+        else:
+            groups += [(f, gp, v, (fl,)) for v, fl in enumerate(fls)]
+    jobs = [CellBatch(members, tuple(specs[b] for b in cut), gp, sim)
+            for _, gp, _, members in groups for (_, specs), bc in zip(batches, cuts, strict=True)
+            for cut in bc]  # fmt: skip
+    results = (executor or LocalExecutor()).map(fly_cell_batch, jobs, on_done)
+    out: list[Flown] = [([[] for _ in fls], [{} for _ in fls]) for _, fls in fleets]
+    for f, gp, v0, members in groups:
+        rows, kept = out[f]
+        for (idx, specs), bc in zip(batches, cuts, strict=True):
+            parts = [next(results) for _ in bc]
+            res = parts[0] if len(parts) == 1 else _concat(parts)
+            extra = gp.extra_columns(res, specs, sim)
+            for m, flyable in enumerate(members):
+                v = v0 + m
+                rows[v].append(_rows(res, m * len(specs), flyable, gp.label, extra, cells,
+                                     idx, specs, seeds_per_cell))  # fmt: skip
+                for j, i in enumerate(idx):
+                    if keep(cells[i]):
+                        sl = slice(m * len(specs) + j * seeds_per_cell,
+                                   m * len(specs) + (j + 1) * seeds_per_cell)  # fmt: skip
+                        kept[v][(cells[i].kind, float(cells[i].level))] = _subset(res, sl)
+    return out
+
+
+def _rows(
+    res: SimResult, b0: int, flyable: Flyable, label: dict[str, Any], extra: list[dict[str, Any]],
+    cells: Sequence[Cell], idx: Sequence[int], specs: Sequence[FlightSpec], seeds_per_cell: int,
+) -> list[dict[str, Any]]:  # fmt: skip
+    """The rows of one variant's flights ``b0 + j`` (``specs[j]``) of ``res``."""
+    rows: list[dict[str, Any]] = []
+    for j, f in enumerate(specs):
+        c, b = cells[idx[j // seeds_per_cell]], b0 + j
+        rows.append({
+            **label, "variant": flyable.variant.value, "kind": c.kind, "level": float(c.level),
+            "seed": f.seed, **flight_metrics(res, b).as_dict(), **extra[b],
+        })  # fmt: skip
+    return rows
 
 
 def fly_cells(
@@ -90,43 +218,16 @@ def fly_cells(
     executor: Executor | None = None,
     on_done: DoneHook | None = None,
 ) -> list[tuple[pl.DataFrame, dict[tuple[str, float], SimResult]]]:
-    """Fly every cell × seed with each variant and score the flights.
-
-    Shards (per variant, in order: each duration batch cut every ``shard_flights`` flights,
-    None: uncut) run on ``executor`` (default: this process); ``on_done`` is called with a
-    shard's index as it finishes. The cut depends on the params only, never the executor.
+    """:func:`fly_grid` in our simulator flying ``truth``.
 
     Returns:
         Per variant: one row per flight (variant, kind, level, seed and the DESIGN §5
         metrics), and the simulation results of the cells ``keep`` selects (for figures).
     """
-    batches = list(duration_batches(cells, stage_seed, seeds_per_cell))
-    cuts = [shard_indices([0] * len(specs), shard_flights) for _, specs in batches]
-    jobs = [VariantBatch(fl, tuple(specs[b] for b in cut), truth, sim)
-            for fl in flyables for (_, specs), bc in zip(batches, cuts, strict=True)
-            for cut in bc]  # fmt: skip
-    results = (executor or LocalExecutor()).map(fly_variant_batch, jobs, on_done)
-    out: list[tuple[pl.DataFrame, dict[tuple[str, float], SimResult]]] = []
-    for flyable in flyables:
-        rows: list[dict[str, Any]] = []
-        kept: dict[tuple[str, float], SimResult] = {}
-        for (idx, specs), bc in zip(batches, cuts, strict=True):
-            parts = [next(results) for _ in bc]
-            res = parts[0] if len(parts) == 1 else _concat(parts)
-            for j, i in enumerate(idx):
-                c = cells[i]
-                for k in range(seeds_per_cell):
-                    b = j * seeds_per_cell + k
-                    m = flight_metrics(res, b)
-                    rows.append({
-                        "variant": flyable.variant.value, "kind": c.kind, "level": float(c.level),
-                        "seed": specs[b].seed, **m.as_dict(),
-                    })  # fmt: skip
-                if keep(c):
-                    sl = slice(j * seeds_per_cell, (j + 1) * seeds_per_cell)
-                    kept[(c.kind, float(c.level))] = _subset(res, sl)
-        out.append((pl.DataFrame(rows), kept))
-    return out
+    ((rows, kept),) = fly_grid([(RigidBodyGrid(truth), flyables)], cells, seeds_per_cell, sim,
+                               stage_seed, keep, shard_flights, executor, on_done)  # fmt: skip
+    return [(pl.DataFrame([r for batch in per for r in batch]), k)
+            for per, k in zip(rows, kept, strict=True)]  # fmt: skip
 
 
 def _concat(parts: Sequence[SimResult]) -> SimResult:
@@ -211,11 +312,15 @@ def step_runtime_ms(
 
 __all__ = [
     "Cell",
-    "VariantBatch",
+    "CellBatch",
+    "Flown",
+    "GridPlant",
+    "RigidBodyGrid",
     "duration_batches",
     "eval_seed",
+    "fly_cell_batch",
     "fly_cells",
-    "fly_variant_batch",
+    "fly_grid",
     "step_runtime_ms",
     "with_speed",
 ]

@@ -2,10 +2,10 @@
 
 All variants × cells × seeds of one airframe fly as one RotorPy batch (RotorPy's batched
 dynamics cost little more for 500 vehicles than for 50); each variant's controller and
-estimator see only their own slice of it (:class:`StackedController`,
-:func:`stacked_estimator`). Flight seeds are those of our grid (:func:`eval_seed` of the
-cell's index), so a cell's flights in RotorPy and in ours share their IMU unit and turn-on
-biases.
+estimator see only their own slice of it (:mod:`impc.evaluation.stacked`), and the one
+cell runner (:func:`~impc.evaluation.grid.fly_grid`) flies it as :class:`RotorPyGrid`.
+Flight seeds are those of our grid (:func:`eval_seed` of the cell's index), so a cell's
+flights in RotorPy and in ours share their IMU unit and turn-on biases.
 
 On an airframe other than the Iris the variants are not retrained: each MPC believes the new
 airframe with the *relative* error its parameters have on the Iris (:func:`transfer`; for
@@ -23,23 +23,19 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 import polars as pl
-import torch
-from torch import Tensor
 
 from impc.control.closed_loop import MPCController
 from impc.control.mpc import MPCConfig
 from impc.dynamics.vehicle import VehicleParams
-from impc.estimation.strapdown_fast import FastStrapdown
-from impc.evaluation.grid import Cell, duration_batches
+from impc.evaluation.grid import Cell, fly_grid
 from impc.evaluation.variants import Flyable
-from impc.metrics.flight import flight_metrics
-from impc.rotorpy.plant import fly_rotorpy, scenario_wind
+from impc.rotorpy.plant import rotorpy_plant, scenario_wind
 from impc.rotorpy.rng import LegacyStream, stream_seed
 from impc.rotorpy.vehicle import Airframe
 from impc.rotorpy.wind import RotorPyWind, dryden, sample_wind
-from impc.scale.executor import DoneHook, Executor, LocalExecutor
+from impc.scale.executor import DoneHook, Executor
 from impc.sim.config import FlightSpec, ImuSource, SimConfig
-from impc.sim.simulator import Controller, Estimator, EstimatorFactory, SimResult
+from impc.sim.plant import PlantFactory, SimResult
 
 F64 = npt.NDArray[np.float64]
 
@@ -76,84 +72,51 @@ def on_airframe(fl: Flyable, af: Airframe, truth: VehicleParams, mpc: MPCConfig)
     return Flyable(fl.variant, lambda: MPCController(believed, mpc), fl.estimator, believed)
 
 
-class StackedController:
-    """Several controllers over consecutive slices of one batch."""
-
-    def __init__(self, parts: Sequence[tuple[Controller, int]]) -> None:
-        self.parts = list(parts)
-
-    def reset(self, batch: int) -> None:
-        """Reset every part to its own slice size."""
-        if batch != sum(n for _, n in self.parts):
-            raise ValueError(f"batch {batch} != the slices' {sum(n for _, n in self.parts)}")
-        for c, n in self.parts:
-            c.reset(n)
-
-    def __call__(self, t_s: float, x_est: Tensor) -> Tensor:
-        """Each part's wrench (n, 4) for its slice, concatenated: (B, 4) float64."""
-        out, i = [], 0
-        for c, n in self.parts:
-            out.append(c(t_s, x_est[i : i + n]).detach().to(torch.float64))
-            i += n
-        return torch.cat(out)
-
-
-class _StackedEstimator:
-    def __init__(self, parts: Sequence[tuple[Estimator, int]]) -> None:
-        self.parts = list(parts)
-
-    def update_block(self, gyro: F64, accel: F64, dt_s: float) -> None:
-        i = 0
-        for e, n in self.parts:
-            e.update_block(
-                np.ascontiguousarray(gyro[i : i + n]), np.ascontiguousarray(accel[i : i + n]), dt_s
-            )
-            i += n
-
-    def state12(self) -> F64:
-        return np.concatenate([e.state12() for e, _ in self.parts])
-
-
-def stacked_estimator(parts: Sequence[tuple[EstimatorFactory | None, int]]) -> EstimatorFactory:
-    """An estimator factory whose slices are built by each part's factory (None: strapdown)."""
-
-    def make(R: F64, v: F64, p: F64) -> Estimator:
-        built, i = [], 0
-        for f, n in parts:
-            sl = slice(i, i + n)
-            args = (R[sl].copy(), v[sl].copy(), p[sl].copy())
-            built.append((f(*args) if f is not None else FastStrapdown(*args), n))
-            i += n
-        return _StackedEstimator(built)
-
-    return make
-
-
 def _wind_of(f: FlightSpec, dryden_of: dict[str, DrydenSpec], dt_s: float) -> RotorPyWind:
     d = dryden_of.get(f.scenario.name)
     return scenario_wind(f) if d is None else dryden(d.sigma, np.zeros(3), d.altitude_m, dt_s)
 
 
 @dataclass(frozen=True)
-class RotorPyBatch:
-    """One shard: every variant over one duration batch of cells × seeds on one airframe."""
+class RotorPyGrid:
+    """The grid in RotorPy on airframe ``airframe``: every variant of a shard in one batch;
+    rows lead with the airframe and end with the peak aerodynamic force RotorPy applied (N)
+    and the flight's RMS wind speed (m/s)."""
 
-    flyables: tuple[Flyable, ...]
-    flights: tuple[FlightSpec, ...]
     airframe: Airframe
-    sim: SimConfig
     imu: ImuSource
     dryden_of: dict[str, DrydenSpec]
+    stacked: bool = True
 
+    @property
+    def label(self) -> dict[str, Any]:
+        """The airframe column."""
+        return {"airframe": self.airframe.name}
 
-def fly_rotorpy_batch(job: RotorPyBatch) -> SimResult:
-    """Fly one :class:`RotorPyBatch` as one RotorPy batch (variants stacked)."""
-    n, specs = len(job.flights), list(job.flights)
-    ctrl = StackedController([(fl.make_controller(), n) for fl in job.flyables])
-    est = stacked_estimator([(fl.estimator, n) for fl in job.flyables])
-    dt = job.sim.physics_dt_s
-    return fly_rotorpy(specs * len(job.flyables), ctrl, job.airframe, job.sim, imu=job.imu,
-                       estimator=est, wind=lambda f: _wind_of(f, job.dryden_of, dt))  # fmt: skip
+    def factory(self, sim: SimConfig) -> PlantFactory:
+        """:func:`~impc.rotorpy.plant.rotorpy_plant` in each flight's wind (gust or Dryden)."""
+        dt = sim.physics_dt_s
+        return rotorpy_plant(self.airframe, sim, self.imu,
+                             lambda f: _wind_of(f, self.dryden_of, dt))  # fmt: skip
+
+    def extra_columns(
+        self, res: SimResult, specs: Sequence[FlightSpec], sim: SimConfig
+    ) -> list[dict[str, Any]]:
+        """Each flight's peak aerodynamic force, and the RMS of its wind (the same draws)."""
+        dt = sim.physics_dt_s
+        n_phys = round(specs[0].scenario.duration_s * sim.physics_rate_hz)
+        wind_rms = [
+            float(np.sqrt((sample_wind(_wind_of(f, self.dryden_of, dt),
+                                       LegacyStream(stream_seed(f.seed, 3)), n_phys, dt) ** 2)
+                          .sum(-1).mean()))
+            for f in specs
+        ]  # fmt: skip
+        out: list[dict[str, Any]] = []
+        for b in range(len(res.lost)):
+            force = np.linalg.norm(res.disturbance[b, :, 0:3], axis=-1)
+            peak = float(np.nanmax(force)) if force.size else math.nan
+            out.append({"peak_aero_force_n": peak, "wind_rms_m_s": wind_rms[b % len(specs)]})
+        return out
 
 
 def fly_rotorpy_cells(
@@ -167,60 +130,26 @@ def fly_rotorpy_cells(
     executor: Executor | None = None,
     on_done: DoneHook | None = None,
 ) -> pl.DataFrame:
-    """Fly every variant × cell × seed of each (airframe, variants) in RotorPy.
+    """:func:`~impc.evaluation.grid.fly_grid` in RotorPy, each (airframe, variants) its plant.
 
     One shard per airframe and flight duration (airframes in order) runs on ``executor``
     (default: this process); ``on_done`` is called with a shard's index as it finishes.
     ``dryden_of`` maps a cell's scenario name to its turbulence (other cells: their gust).
     Returns one row per flight: airframe, variant, kind, level, seed, the DESIGN §5 metrics,
-    the peak aerodynamic force RotorPy applied (N) and the flight's RMS wind speed (m/s).
+    the peak aerodynamic force RotorPy applied (N) and the flight's RMS wind speed (m/s);
+    airframe by airframe, duration batch by batch, variant by variant.
     """
-    dryden_of = dryden_of or {}
-    dt = sim.physics_dt_s
-    batches = list(duration_batches(cells, stage_seed, seeds_per_cell))
-    jobs = [RotorPyBatch(tuple(fls), tuple(specs), af, sim, imu, dryden_of)
-            for af, fls in fleets for _, specs in batches]  # fmt: skip
-    results = (executor or LocalExecutor()).map(fly_rotorpy_batch, jobs, on_done)
-    rows: list[dict[str, Any]] = []
-    for af, flyables in fleets:
-        for idx, specs in batches:
-            res = next(results)
-            n = len(specs)
-            n_phys = round(specs[0].scenario.duration_s * sim.physics_rate_hz)
-            wind_rms = [
-                float(np.sqrt((sample_wind(_wind_of(f, dryden_of, dt),
-                                           LegacyStream(stream_seed(f.seed, 3)), n_phys, dt) ** 2)
-                              .sum(-1).mean()))
-                for f in specs
-            ]  # fmt: skip
-            for v, fl in enumerate(flyables):
-                for j, f in enumerate(specs):
-                    b = v * n + j
-                    c = cells[idx[j // seeds_per_cell]]
-                    force = np.linalg.norm(res.disturbance[b, :, 0:3], axis=-1)
-                    peak = float(np.nanmax(force)) if force.size else math.nan
-                    rows.append(
-                        {
-                            "airframe": af.name,
-                            "variant": fl.variant.value,
-                            "kind": c.kind,
-                            "level": float(c.level),
-                            "seed": f.seed,
-                            **flight_metrics(res, b).as_dict(),
-                            "peak_aero_force_n": peak,
-                            "wind_rms_m_s": wind_rms[j],
-                        }
-                    )
-    return pl.DataFrame(rows)
+    grids = [(RotorPyGrid(af, imu, dryden_of or {}), fls) for af, fls in fleets]
+    flown = fly_grid(grids, cells, seeds_per_cell, sim, stage_seed, executor=executor,
+                     on_done=on_done)  # fmt: skip
+    return pl.DataFrame([r for per, _ in flown for batch in zip(*per, strict=True)
+                         for rows in batch for r in rows])  # fmt: skip
 
 
 __all__ = [
     "DrydenSpec",
-    "RotorPyBatch",
-    "StackedController",
-    "fly_rotorpy_batch",
+    "RotorPyGrid",
     "fly_rotorpy_cells",
     "on_airframe",
-    "stacked_estimator",
     "transfer",
 ]

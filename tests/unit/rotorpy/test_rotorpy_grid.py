@@ -12,7 +12,8 @@ from torch import Tensor
 
 from impc.dynamics.vehicle import VehicleParams
 from impc.errors import ConfigError
-from impc.rotorpy.grid import StackedController, stacked_estimator, transfer
+from impc.evaluation.stacked import StackedController, stacked_estimator
+from impc.rotorpy.grid import transfer
 from impc.stages import evaluate_rotorpy as stage
 
 ROOT = Path(__file__).resolve().parents[3]
