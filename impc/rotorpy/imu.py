@@ -55,30 +55,15 @@ class RotorPyImuBank:
     """One RotorPy ``Imu`` per flight, each drawing from the flight's own stream.
 
     Args:
+        ours: our Epson model of the flights (:func:`epson_model`): its noise parameters,
+            rate, and the turn-on biases it drew.
         seeds: flight seeds (stream 1, as our IMU).
-        params: the Epson noise parameters.
-        unit_seed: the IMU unit (its fixed part of the turn-on bias).
-        rate_hz: sample rate, Hz.
-        noise_free: no bias, no noise.
     """
 
-    def __init__(
-        self,
-        seeds: Sequence[int],
-        params: ImuNoiseParams,
-        unit_seed: int,
-        rate_hz: float,
-        noise_free: bool = False,
-    ) -> None:
+    def __init__(self, ours: ImuModel, seeds: Sequence[int]) -> None:
         from rotorpy.sensors.imu import Imu
 
-        ours = ImuModel(
-            params,
-            [np.random.default_rng(stream_seed(s, 1)) for s in seeds],
-            unit_seed,
-            rate_hz=rate_hz,
-            noise_free=noise_free,
-        )
+        params, rate_hz, noise_free = ours.params, ours.rate_hz, ours.noise_free
         bias = _turn_on_bias(ours)
         nd_g = params.gyro_white_rad_sqrt_s * math.sqrt(2.0)
         nd_a = params.accel_white_m_s_sqrt_s * math.sqrt(2.0)
@@ -123,21 +108,8 @@ class RotorPyImuBank:
 class EpsonImu:
     """Our Epson model on RotorPy's truth (same streams as in our simulator)."""
 
-    def __init__(
-        self,
-        seeds: Sequence[int],
-        params: ImuNoiseParams,
-        unit_seed: int,
-        rate_hz: float,
-        noise_free: bool = False,
-    ) -> None:
-        self.model = ImuModel(
-            params,
-            [np.random.default_rng(stream_seed(s, 1)) for s in seeds],
-            unit_seed,
-            rate_hz=rate_hz,
-            noise_free=noise_free,
-        )
+    def __init__(self, model: ImuModel) -> None:
+        self.model = model
         self.gyro_cov = self.model.gyro_cov.numpy()
         self.accel_cov = self.model.accel_cov.numpy()
 
@@ -167,9 +139,22 @@ def imu_bank(
     noise_free: bool = False,
 ) -> ImuBank:
     """The IMUs of a batch of flights for ``source``."""
-    cls = RotorPyImuBank if source is ImuSource.ROTORPY else EpsonImu
-    bank: ImuBank = cls(seeds, params, unit_seed, rate_hz, noise_free)
+    ours = epson_model(seeds, params, unit_seed, rate_hz, noise_free)
+    bank: ImuBank = RotorPyImuBank(ours, seeds) if source is ImuSource.ROTORPY else EpsonImu(ours)
     return bank
 
 
-__all__ = ["EpsonImu", "ImuBank", "ImuSource", "RotorPyImuBank", "imu_bank"]
+def epson_model(
+    seeds: Sequence[int],
+    params: ImuNoiseParams,
+    unit_seed: int,
+    rate_hz: float,
+    noise_free: bool = False,
+) -> ImuModel:
+    """Our Epson model of the flights, drawing from stream 1 of each seed (as in our
+    simulator)."""
+    gens = [np.random.default_rng(stream_seed(s, 1)) for s in seeds]
+    return ImuModel(params, gens, unit_seed, rate_hz=rate_hz, noise_free=noise_free)
+
+
+__all__ = ["EpsonImu", "ImuBank", "ImuSource", "RotorPyImuBank", "epson_model", "imu_bank"]

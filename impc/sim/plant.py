@@ -13,7 +13,7 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from contextlib import AbstractContextManager
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 import numpy.typing as npt
@@ -76,6 +76,7 @@ class SimResult:
     accel_cov: F64
 
 
+@runtime_checkable
 class Plant(Protocol):
     """B simulated vehicles and their IMUs, stepped one control period at a time.
 
