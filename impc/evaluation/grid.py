@@ -139,10 +139,11 @@ Flown = tuple[list[list[dict[str, Any]]], list[dict[tuple[str, float], SimResult
 
 def fly_grid(
     fleets: Sequence[tuple[GridPlant, Sequence[Flyable]]],
+    sim: SimConfig,
     cells: Sequence[Cell],
     seeds_per_cell: int,
-    sim: SimConfig,
     stage_seed: int,
+    *,
     keep: Callable[[Cell], bool] = lambda c: False,
     shard_flights: int | None = None,
     executor: Executor | None = None,
@@ -224,8 +225,9 @@ def fly_cells(
         Per variant: one row per flight (variant, kind, level, seed and the DESIGN §5
         metrics), and the simulation results of the cells ``keep`` selects (for figures).
     """
-    ((rows, kept),) = fly_grid([(RigidBodyGrid(truth), flyables)], cells, seeds_per_cell, sim,
-                               stage_seed, keep, shard_flights, executor, on_done)  # fmt: skip
+    ((rows, kept),) = fly_grid([(RigidBodyGrid(truth), flyables)], sim, cells, seeds_per_cell,
+                               stage_seed, keep=keep, shard_flights=shard_flights,
+                               executor=executor, on_done=on_done)  # fmt: skip
     return [(pl.DataFrame([r for batch in per for r in batch]), k)
             for per, k in zip(rows, kept, strict=True)]  # fmt: skip
 

@@ -140,7 +140,7 @@ def fly_rotorpy_cells(
     airframe by airframe, duration batch by batch, variant by variant.
     """
     grids = [(RotorPyGrid(af, imu, dryden_of or {}), fls) for af, fls in fleets]
-    flown = fly_grid(grids, cells, seeds_per_cell, sim, stage_seed, executor=executor,
+    flown = fly_grid(grids, sim, cells, seeds_per_cell, stage_seed, executor=executor,
                      on_done=on_done)  # fmt: skip
     return pl.DataFrame([r for per, _ in flown for batch in zip(*per, strict=True)
                          for rows in batch for r in rows])  # fmt: skip

@@ -8,12 +8,11 @@ import torch
 
 from impc.control.closed_loop import MPCController
 from impc.dynamics.rotation import quat_to_euler
-from impc.rotorpy.imu import ImuSource
 from impc.rotorpy.plant import fly_rotorpy, torch_threads
 from impc.rotorpy.rng import LegacyStream
 from impc.rotorpy.vehicle import airframe
 from impc.rotorpy.wind import GustWind, sample_wind
-from impc.sim.config import FlightSpec, SimConfig
+from impc.sim.config import FlightSpec
 from impc.sim.scenario import Scenario, WindSpec
 from impc.sim.wind import WindDirection, WindKind
 
@@ -85,34 +84,6 @@ def test_hover_with_our_controller_holds_attitude_within_1deg_for_5s() -> None:
 
 def test_hover_with_our_controller_holds_attitude_within_1deg_for_1s() -> None:
     assert _hover_max_tilt_deg(1.0) < 1.0
-
-
-def test_rotorpy_flights_are_deterministic_and_record_like_our_simulator() -> None:
-    af = airframe("hummingbird")
-    sc = Scenario(
-        name="gust",
-        duration_s=0.4,
-        initial_euler_deg=(5.0, -5.0, 10.0),
-        wind=WindSpec(kind=WindKind.STEP, speed_m_s=8.0, start_s=0.1, duration_s=0.2),
-    )
-    flights = [FlightSpec(sc, 1), FlightSpec(sc, 2)]
-    runs = [
-        fly_rotorpy(flights, MPCController(af.vehicle), af, SimConfig(), imu=src)
-        for src in (ImuSource.ROTORPY, ImuSource.ROTORPY, ImuSource.EPSON)
-    ]
-    a, b, c = runs
-    for name in ("gt_state", "gyro_rad_s", "accel_m_s2", "estimate", "control", "disturbance"):
-        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
-    assert a.gt_state.shape == (2, 81, 13)
-    assert a.gyro_rad_s.shape == (2, 80, 3)
-    assert a.estimate.shape == (2, 20, 12)
-    assert a.control.shape == (2, 20, 4)
-    assert not np.array_equal(a.gyro_rad_s[0], a.gyro_rad_s[1])  # each flight its own stream
-    # Both IMUs measure the same truth with errors of the same size (level: +g on body z).
-    assert np.abs(a.accel_m_s2[..., 2].mean() - c.accel_m_s2[..., 2].mean()) < 0.05
-    # The step gust pushes along the heading while it blows: the aero force shows it.
-    during = a.disturbance[:, 30:50, 0:3]
-    assert np.linalg.norm(during, axis=-1).min() > 0.5
 
 
 def test_gust_wind_object_blows_our_profile_and_streams_restore_global_state() -> None:

@@ -109,3 +109,30 @@ def test_the_simulator_and_the_grid_load_no_optional_dependency() -> None:
     out = subprocess.run([sys.executable, "-c", PROBE], capture_output=True, text=True,
                          timeout=300, check=True).stdout.splitlines()  # fmt: skip
     assert out[-1] == ""
+
+
+def test_rotorpy_flights_are_deterministic_and_record_like_our_simulator() -> None:
+    pytest.importorskip("rotorpy")
+    from impc.rotorpy.plant import fly_rotorpy
+    from impc.rotorpy.vehicle import airframe
+
+    af = airframe("hummingbird")
+    sc = GUST.model_copy(update={"duration_s": 0.4})
+    flights = [FlightSpec(sc, 1), FlightSpec(sc, 2)]
+    runs = [
+        fly_rotorpy(flights, MPCController(af.vehicle), af, SimConfig(), imu=src)
+        for src in (ImuSource.ROTORPY, ImuSource.ROTORPY, ImuSource.EPSON)
+    ]
+    a, b, c = runs
+    for name in FIELDS:
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    assert a.gt_state.shape == (2, 81, 13)
+    assert a.gyro_rad_s.shape == (2, 80, 3)
+    assert a.estimate.shape == (2, 20, 12)
+    assert a.control.shape == (2, 20, 4)
+    assert not np.array_equal(a.gyro_rad_s[0], a.gyro_rad_s[1])  # each flight its own stream
+    # Both IMUs measure the same truth with errors of the same size (level: +g on body z).
+    assert np.abs(a.accel_m_s2[..., 2].mean() - c.accel_m_s2[..., 2].mean()) < 0.05
+    # The step gust pushes along the heading while it blows: the aero force shows it.
+    during = a.disturbance[:, 30:50, 0:3]
+    assert np.linalg.norm(during, axis=-1).min() > 0.5
