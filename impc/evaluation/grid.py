@@ -125,7 +125,7 @@ def fly_cell_batch(job: CellBatch) -> SimResult:
     if job.plant.stacked:
         n = len(specs)
         ctrl: Controller = StackedController([(fl.make_controller(), n) for fl in job.flyables])
-        est = stacked_estimator([(fl.estimator, n) for fl in job.flyables])
+        est: EstimatorFactory | None = stacked_estimator([(fl.estimator, n) for fl in job.flyables])
         specs = specs * len(job.flyables)
     else:
         (fl,) = job.flyables
@@ -133,7 +133,8 @@ def fly_cell_batch(job: CellBatch) -> SimResult:
     return fly_plant(specs, job.plant.factory(job.sim), ctrl, job.sim, est)
 
 
-Flown = tuple[list[list[dict[str, Any]]], list[dict[tuple[str, float], SimResult]]]
+Rows = list[dict[str, Any]]
+Flown = tuple[list[list[Rows]], list[dict[tuple[str, float], SimResult]]]
 """Per variant: its rows per duration batch, and its kept cells' results."""
 
 
@@ -195,9 +196,9 @@ def fly_grid(
 def _rows(
     res: SimResult, b0: int, flyable: Flyable, label: dict[str, Any], extra: list[dict[str, Any]],
     cells: Sequence[Cell], idx: Sequence[int], specs: Sequence[FlightSpec], seeds_per_cell: int,
-) -> list[dict[str, Any]]:  # fmt: skip
+) -> Rows:  # fmt: skip
     """The rows of one variant's flights ``b0 + j`` (``specs[j]``) of ``res``."""
-    rows: list[dict[str, Any]] = []
+    rows: Rows = []
     for j, f in enumerate(specs):
         c, b = cells[idx[j // seeds_per_cell]], b0 + j
         rows.append({
@@ -318,6 +319,7 @@ __all__ = [
     "Flown",
     "GridPlant",
     "RigidBodyGrid",
+    "Rows",
     "duration_batches",
     "eval_seed",
     "fly_cell_batch",

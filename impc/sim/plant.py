@@ -87,17 +87,30 @@ class Plant(Protocol):
     the log keeps (:attr:`logs_seen_estimate`).
     """
 
-    state: F64
-    """(B, 13) true state now, [r_W, v_W, q_wxyz, ω_B] (the lost-control test reads it)."""
-    hover: F64
-    """(4,) the wrench a lost flight is commanded (it is frozen anyway)."""
-    gravity_m_s2: float
-    """Gravity of the default onboard estimator (the classic strapdown integrator)."""
-    logs_seen_estimate: bool
-    """True: the estimate log holds what the controller saw (lost flights: 0); False: the
-    estimator's output."""
-    gyro_cov: F64
-    accel_cov: F64
+    @property
+    def state(self) -> F64:
+        """(B, 13) true state now, [r_W, v_W, q_wxyz, ω_B] (the lost-control test reads it)."""
+
+    @property
+    def hover(self) -> F64:
+        """(4,) the wrench a lost flight is commanded (it is frozen anyway)."""
+
+    @property
+    def gravity_m_s2(self) -> float:
+        """Gravity of the default onboard estimator (the classic strapdown integrator)."""
+
+    @property
+    def logs_seen_estimate(self) -> bool:
+        """True: the estimate log holds what the controller saw (lost flights: 0); False: the
+        estimator's output."""
+
+    @property
+    def gyro_cov(self) -> F64:
+        """(3, 3) per-sample gyro white-noise covariance of the IMU model."""
+
+    @property
+    def accel_cov(self) -> F64:
+        """(3, 3) per-sample accelerometer white-noise covariance of the IMU model."""
 
     def running(self) -> AbstractContextManager[None]:
         """The context a whole flight runs in (set up before the first period)."""
