@@ -12,7 +12,8 @@ from torch import Tensor
 
 from impc.dynamics.vehicle import VehicleParams
 from impc.errors import ConfigError
-from impc.rotorpy.grid import StackedController, stacked_estimator, transfer
+from impc.evaluation.stacked import StackedController, stacked_estimator
+from impc.rotorpy.grid import transfer
 from impc.stages import eval_rotorpy as stage
 from impc.stages import report_rotorpy
 from impc.stages.sections import Paths
