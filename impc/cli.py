@@ -314,10 +314,10 @@ def eval_rotorpy(
     """Fly the variants in RotorPy; writes paths.rotorpy_dir/runs/ (RotorPy's flights)."""
     from rich.console import Console
 
-    try:
-        import rotorpy  # noqa: F401
-    except ImportError:
-        raise ConfigError("eval-rotorpy needs RotorPy (pip install -e '.[dev]')") from None
+    from impc.rotorpy import available
+
+    if not available():
+        raise ConfigError("eval-rotorpy needs RotorPy (pip install -e '.[dev]')")
     from impc.stages import eval_rotorpy as stage
 
     cfg, paths = stage.load_config(params, set_ or [])

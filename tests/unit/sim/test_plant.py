@@ -98,7 +98,8 @@ import sys
 import impc.evaluation.grid, impc.evaluation.sweep, impc.evaluation.variants
 import impc.metrics.flight, impc.sim.loop, impc.sim.simulator
 import impc.rotorpy.grid, impc.rotorpy.plant
-import impc.stages.evaluate, impc.stages.evaluate_rotorpy, impc.stages.simulate
+import impc.stages.eval, impc.stages.eval_rotorpy, impc.stages.report_rotorpy
+import impc.stages.simulate
 print(",".join(sorted({m.split(".")[0] for m in sys.modules}
                       & {"rotorpy", "gymnasium", "stable_baselines3"})))
 """
