@@ -111,22 +111,42 @@ def _deep_copy(data: dict[str, Any]) -> dict[str, Any]:
     return {k: _deep_copy(v) if isinstance(v, dict) else v for k, v in data.items()}
 
 
-def validate(model: type[C], data: dict[str, Any], source: Path, section: str = "") -> C:
-    """Build ``model`` from ``data``; the first validation problem becomes a one-line error."""
+def problem(exc: ValueError) -> str:
+    """One line for a rejected value: a model's first validation message, or the error's text.
+
+    A config model's own check (``model_validator``) raises through pydantic, whose message
+    spans several lines; callers that turn a built-in-code config error into a user-facing
+    one-line error use this.
+    """
+    if isinstance(exc, ValidationError):
+        err = exc.errors()[0]
+        loc = ".".join(str(p) for p in err["loc"])
+        msg = str(err["msg"]).removeprefix("Value error, ")
+        return f"{loc}: {msg}" if loc else msg
+    return str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+
+
+def validate(
+    model: type[C], data: dict[str, Any], source: Path, section: str = "", kind: str = "config"
+) -> C:
+    """Build ``model`` from ``data``; the first validation problem becomes a one-line error.
+
+    ``kind`` names what the keys are in the message (``unknown scenario key 'wnd'``).
+    """
     try:
         return model.model_validate(data)
     except ValidationError as exc:
         err = exc.errors()[0]
         loc = ".".join(str(p) for p in ((section,) if section else ()) + tuple(err["loc"]))
-        kind = err["type"]
-        if kind == "extra_forbidden":
-            msg = f"unknown config key {loc!r}"
-        elif kind == "missing":
-            msg = f"missing config key {loc!r}"
+        err_type = err["type"]
+        if err_type == "extra_forbidden":
+            msg = f"unknown {kind} key {loc!r}"
+        elif err_type == "missing":
+            msg = f"missing {kind} key {loc!r}"
         else:
             got = repr(err.get("input"))
             got = got if len(got) <= 80 else f"{got[:77]}..."
-            msg = f"config key {loc!r}: {err['msg']} (got {got})"
+            msg = f"{kind} key {loc!r}: {err['msg']} (got {got})"
         raise ConfigError(msg, source) from None
 
 
@@ -179,6 +199,7 @@ __all__ = [
     "apply_overrides",
     "describe_fields",
     "load_section",
+    "problem",
     "read_yaml",
     "validate",
 ]

@@ -244,7 +244,7 @@ def save_policy(model: PPO, config: PPOTrainConfig, vehicle: VehicleParams, fold
     save_weights(model.policy, folder)
     meta = {
         "train": config.model_dump(mode="json"),
-        "vehicle": dataclasses.asdict(vehicle),
+        "vehicle": vehicle.model_dump(),
         "versions": {
             "stable_baselines3": stable_baselines3.__version__,
             "gymnasium": gymnasium.__version__,

@@ -16,18 +16,17 @@ around hover (|angles| well below the 90° pitch singularity, no yaw wrap in a 0
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import torch
+from pydantic import model_validator
 from torch import Tensor
 
+from impc.config import StrictConfig
 from impc.dynamics.state import INPUT_DIM, STATE_DIM
 
 MU_DIM = STATE_DIM + INPUT_DIM
 
 
-@dataclass(frozen=True)
-class CostWeights:
+class CostWeights(StrictConfig):
     """Diagonal default weights of :math:`Q` (units: per squared SI unit of each entry).
 
     Attitude and body rates dominate; velocity is weighted lightly so the vehicle does not
@@ -52,7 +51,8 @@ class CostWeights:
     torque: float = 2.0
     terminal_factor: float = 10.0
 
-    def __post_init__(self) -> None:
+    @model_validator(mode="after")
+    def _valid(self) -> CostWeights:
         for name in ("position", "euler", "velocity", "rate", "thrust", "torque"):
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f"CostWeights.{name} must be >= 0, got {getattr(self, name)}")
@@ -62,6 +62,7 @@ class CostWeights:
             raise ValueError(
                 f"CostWeights.terminal_factor must be >= 0, got {self.terminal_factor}"
             )
+        return self
 
     def diagonal(self, dtype: torch.dtype = torch.float64) -> Tensor:
         """The 16 diagonal entries of Q: (16,)."""

@@ -9,10 +9,11 @@ moment constant of 0.06 m (yaw reaction torque per newton of thrust).
 
 from __future__ import annotations
 
-import dataclasses
 import math
-from dataclasses import dataclass, field
 
+from pydantic import Field, model_validator
+
+from impc.config import StrictConfig
 from impc.dynamics.state import GRAVITY_M_S2
 
 IRIS_MASS_KG = 1.5
@@ -53,8 +54,7 @@ def diag_inertia(diag_kgm2: tuple[float, float, float]) -> tuple[tuple[float, fl
     return ((jx, 0.0, 0.0), (0.0, jy, 0.0), (0.0, 0.0, jz))
 
 
-@dataclass(frozen=True)
-class VehicleParams:
+class VehicleParams(StrictConfig):
     """A quadrotor: rigid body plus X-configuration rotors.
 
     Rotor i sits at angle ``±arm_angle_rad`` (and ``π ∓ arm_angle_rad``) from body x in the
@@ -72,7 +72,7 @@ class VehicleParams:
     """
 
     mass_kg: float = IRIS_MASS_KG
-    inertia_kgm2: tuple[tuple[float, float, float], ...] = field(
+    inertia_kgm2: tuple[tuple[float, float, float], ...] = Field(
         default_factory=lambda: diag_inertia(IRIS_INERTIA_DIAG_KGM2)
     )
     arm_length_m: float = IRIS_ARM_LENGTH_M
@@ -82,7 +82,8 @@ class VehicleParams:
     yaw_moment_coeff_m: float = IRIS_YAW_MOMENT_COEFF_M
     gravity_m_s2: float = GRAVITY_M_S2
 
-    def __post_init__(self) -> None:
+    @model_validator(mode="after")
+    def _physical(self) -> VehicleParams:
         if not (math.isfinite(self.mass_kg) and self.mass_kg > 0):
             raise ValueError(f"mass_kg must be positive and finite, got {self.mass_kg}")
         _check_inertia("inertia_kgm2", self.inertia_kgm2)
@@ -102,6 +103,7 @@ class VehicleParams:
                 "rotor_thrust_max_n: four rotors cannot lift the vehicle "
                 f"({4 * self.rotor_thrust_max_n:.2f} N < {self.mass_kg * self.gravity_m_s2:.2f} N)"
             )
+        return self
 
     @property
     def hover_thrust_n(self) -> float:
@@ -120,7 +122,7 @@ class VehicleParams:
         self, mass_kg: float, inertia_kgm2: tuple[tuple[float, float, float], ...]
     ) -> VehicleParams:
         """A copy with another mass (kg) and inertia (kg·m²), validated; rotors unchanged."""
-        return dataclasses.replace(self, mass_kg=mass_kg, inertia_kgm2=inertia_kgm2)
+        return type(self)(**{**dict(self), "mass_kg": mass_kg, "inertia_kgm2": inertia_kgm2})
 
 
 __all__ = ["VehicleParams", "diag_inertia"]

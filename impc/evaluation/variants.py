@@ -16,6 +16,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from impc.config import problem
 from impc.control.closed_loop import MPCController
 from impc.control.mpc import MPCConfig
 from impc.dynamics.vehicle import VehicleParams
@@ -65,7 +66,7 @@ def learned_vehicle(folder: Path, base: VehicleParams) -> VehicleParams:
     try:
         return base.with_rigid_body(mass, J)  # type: ignore[arg-type]
     except ValueError as exc:
-        raise ImpcError(f"unphysical learned parameters ({exc})", path) from None
+        raise ImpcError(f"unphysical learned parameters ({problem(exc)})", path) from None
 
 
 def learned_estimator(folder: Path) -> EstimatorFactory:

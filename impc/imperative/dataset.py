@@ -14,7 +14,7 @@ flights and the steps gather their corrected samples by index.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -142,7 +142,7 @@ def _vehicle_of(meta: dict[str, Any]) -> VehicleParams | None:
     v = meta.get("vehicle")
     if not isinstance(v, dict) or "mass_kg" not in v or "inertia_kgm2" not in v:
         return None
-    known = {f.name for f in fields(VehicleParams)}
+    known = set(VehicleParams.model_fields)
     kw: dict[str, Any] = {k: float(x) for k, x in v.items() if k in known and k != "inertia_kgm2"}
     kw["inertia_kgm2"] = tuple(tuple(float(a) for a in row) for row in v["inertia_kgm2"])
     return VehicleParams(**kw)

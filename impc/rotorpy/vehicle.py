@@ -166,7 +166,7 @@ def from_rotorpy(params: dict[str, Any]) -> tuple[VehicleParams, RotorPyExtras]:
             raise ValueError("RotorPy quad_params: spin directions differ from our mixer's")
     vehicle = VehicleParams(
         mass_kg=mass,
-        inertia_kgm2=J,  # type: ignore[arg-type]
+        inertia_kgm2=J,
         arm_length_m=float(arms.mean()),
         arm_angle_rad=float(angles.mean()),
         rotor_thrust_min_n=k_eta * w_min**2,

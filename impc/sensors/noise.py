@@ -7,8 +7,10 @@ the command line can name a noise model without importing torch.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
 
+from pydantic import model_validator
+
+from impc.config import StrictConfig
 from impc.dynamics.state import GRAVITY_M_S2
 from impc.sensors.allan import FLICKER_FLOOR_FACTOR, gm_sigma_for_floor
 
@@ -16,8 +18,7 @@ _DEG = math.pi / 180.0
 _SQRT_HOUR_S = 60.0  # √(3600 s)
 
 
-@dataclass(frozen=True)
-class ImuNoiseParams:
+class ImuNoiseParams(StrictConfig):
     """Noise parameters of one IMU model; datasheet units in the names, SI via properties.
 
     Defaults: Epson M-G365PDC1 datasheet (the IMU the paper cites, "epsonG365IMU"), typical
@@ -47,14 +48,15 @@ class ImuNoiseParams:
     rest is drawn per flight. The datasheet gives no split; 0.5 assumes unit-to-unit spread
     and power-on repeatability are alike. A learned model can only remove the unit part."""
 
-    def __post_init__(self) -> None:
+    @model_validator(mode="after")
+    def _valid(self) -> ImuNoiseParams:
         """Reject negative, non-finite or inconsistent values, naming the parameter."""
-        for f in fields(self):
-            value = getattr(self, f.name)
+        for name in type(self).model_fields:
+            value = getattr(self, name)
             if not isinstance(value, int | float) or not math.isfinite(value):
-                raise ValueError(f"{f.name}: must be a finite number, got {value!r}")
+                raise ValueError(f"{name}: must be a finite number, got {value!r}")
             if value < 0.0:
-                raise ValueError(f"{f.name}: must be >= 0, got {value!r}")
+                raise ValueError(f"{name}: must be >= 0, got {value!r}")
         for name in ("gyro_bias_corr_time_s", "accel_bias_corr_time_s"):
             if getattr(self, name) <= 0.0:
                 raise ValueError(f"{name}: must be > 0, got {getattr(self, name)!r}")
@@ -63,6 +65,7 @@ class ImuNoiseParams:
                 f"turn_on_unit_fraction: must be <= 1, got {self.turn_on_unit_fraction}"
             )
         _ = self.gyro_bias_gm_sigma_rad_s, self.accel_bias_gm_sigma_m_s2  # T long enough?
+        return self
 
     @property
     def gyro_white_rad_sqrt_s(self) -> float:

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import StrEnum
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from impc.config import StrictConfig
 from impc.sensors.noise import ImuNoiseParams
@@ -14,8 +14,7 @@ from impc.sim.scenario import Scenario
 from impc.sim.wind import AeroParams
 
 
-@dataclass(frozen=True)
-class SimConfig:
+class SimConfig(StrictConfig):
     """Simulator settings.
 
     Attributes:
@@ -42,10 +41,11 @@ class SimConfig:
     lost_tilt_deg: float = 60.0
     imu_unit_seed: int = 0
     noise_free: bool = False
-    aero: AeroParams = field(default_factory=AeroParams)
-    imu: ImuNoiseParams = field(default_factory=ImuNoiseParams)
+    aero: AeroParams = Field(default_factory=AeroParams)
+    imu: ImuNoiseParams = Field(default_factory=ImuNoiseParams)
 
-    def __post_init__(self) -> None:
+    @model_validator(mode="after")
+    def _valid(self) -> SimConfig:
         for name in ("physics_rate_hz", "imu_rate_hz", "control_rate_hz"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v > 0):
@@ -58,6 +58,7 @@ class SimConfig:
                 raise ValueError(f"{name} must be finite and >= 0, got {v}")
         if not 0 < self.lost_tilt_deg < 180:
             raise ValueError(f"lost_tilt_deg must lie in (0, 180), got {self.lost_tilt_deg}")
+        return self
 
     @property
     def physics_dt_s(self) -> float:

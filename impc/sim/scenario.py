@@ -9,17 +9,15 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import Field, field_validator
 
+from impc.config import StrictConfig, read_yaml, validate
 from impc.errors import ConfigError
 from impc.sim.wind import WindDirection, WindKind, WindProfile
 
 
-class WindSpec(BaseModel):
+class WindSpec(StrictConfig):
     """Wind profile of a scenario (see :class:`impc.sim.wind.WindProfile`)."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
     kind: WindKind = Field(WindKind.NONE, description="none | constant | impulse | step")
     speed_m_s: float = Field(0.0, ge=0.0, description="wind speed, m/s")
@@ -34,13 +32,11 @@ class WindSpec(BaseModel):
         return WindProfile(self.kind, self.speed_m_s, self.start_s, self.duration_s, self.direction)
 
 
-class Scenario(BaseModel):
+class Scenario(StrictConfig):
     """One flight scenario.
 
     The desired attitude is level with zero yaw (hover), the paper's attitude-regulation task.
     """
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
     name: str = Field(description="scenario name, used in flight ids and reports")
     duration_s: float = Field(3.0, gt=0.0, le=600.0, description="flight duration, s")
@@ -71,21 +67,9 @@ def load_scenario(path: Path) -> Scenario:
     path = Path(path)
     if not path.is_file():
         raise ConfigError("scenario file not found", path)
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except yaml.YAMLError:
-        raise ConfigError("invalid YAML", path) from None
-    if not isinstance(data, dict):
-        raise ConfigError("a scenario must be a YAML mapping", path)
+    data = read_yaml(path)
     data.setdefault("name", path.stem)
-    try:
-        return Scenario.model_validate(data)
-    except ValidationError as exc:
-        err = exc.errors()[0]
-        loc = ".".join(str(p) for p in err["loc"])
-        if err["type"] == "extra_forbidden":
-            raise ConfigError(f"unknown scenario key {loc!r}", path) from None
-        raise ConfigError(f"scenario key {loc!r}: {err['msg']}", path) from None
+    return validate(Scenario, data, path, kind="scenario")
 
 
 def load_scenarios(folder: Path, names: list[str] | None = None) -> list[Scenario]:

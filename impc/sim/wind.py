@@ -18,12 +18,14 @@ from enum import StrEnum
 
 import numpy as np
 import numpy.typing as npt
+from pydantic import model_validator
+
+from impc.config import StrictConfig
 
 F64 = npt.NDArray[np.float64]
 
 
-@dataclass(frozen=True)
-class AeroParams:
+class AeroParams(StrictConfig):
     """Drag-equation parameters, Iris plausible.
 
     Attributes:
@@ -49,13 +51,15 @@ class AeroParams:
     cop_offset_m: tuple[float, float, float] = (0.0, 0.0, 0.05)
     still_air_drag: bool = False
 
-    def __post_init__(self) -> None:
+    @model_validator(mode="after")
+    def _valid(self) -> AeroParams:
         for name in ("drag_coeff", "air_density_kg_m3", "frontal_area_m2"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be finite and >= 0, got {value}")
         if len(self.cop_offset_m) != 3 or not all(math.isfinite(c) for c in self.cop_offset_m):
             raise ValueError(f"cop_offset_m must be 3 finite values, got {self.cop_offset_m}")
+        return self
 
     @property
     def drag_gain_kg_m(self) -> float:

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -86,7 +86,7 @@ def shards(flights: list[PlannedFlight], size: int) -> list[list[PlannedFlight]]
 
 
 def _vehicle_dict(v: VehicleParams) -> dict[str, Any]:
-    d = asdict(v)
+    d = v.model_dump()
     d["inertia_kgm2"] = [list(r) for r in v.inertia_kgm2]
     return d
 
@@ -124,12 +124,12 @@ def run(
             "horizon": mpc_cfg.horizon,
             "dt_s": mpc_cfg.dt_s,
             "limits": mpc_cfg.limits,
-            "weights": asdict(mpc_cfg.weights),
+            "weights": mpc_cfg.weights.model_dump(),
         },
         "noise": {
             **cfg.noise.model_dump(),
-            "imu": asdict(sim_cfg.imu),
-            "aero": asdict(sim_cfg.aero),
+            "imu": sim_cfg.imu.model_dump(),
+            "aero": sim_cfg.aero.model_dump(),
         },
         "has_ground_truth": True,
     }

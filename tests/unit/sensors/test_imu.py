@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
-import dataclasses
 import math
+import re
 
 import numpy as np
 import pytest
 import torch
 
+from impc.config import problem
 from impc.dynamics.rotation import euler_to_matrix
 from impc.sensors.allan import (
     FLICKER_FLOOR_FACTOR,
@@ -257,17 +258,18 @@ def test_turn_on_bias_statistics() -> None:
     assert total_sd_a == pytest.approx(1.0, abs=0.06)
     # All of it fixed per unit: every flight of a unit starts with the same turn-on bias.
     fixed = ImuModel(
-        dataclasses.replace(p, turn_on_unit_fraction=1.0), gens(*range(50)), unit_seed=3
+        p.model_copy(update={"turn_on_unit_fraction": 1.0}), gens(*range(50)), unit_seed=3
     )
     spread = fixed.bias[0].std(0).max().item()
     assert spread < 3 * p.gyro_bias_gm_sigma_rad_s  # only the GM start remains
 
 
-@pytest.mark.parametrize("name", [f.name for f in dataclasses.fields(ImuNoiseParams)])
+@pytest.mark.parametrize("name", list(ImuNoiseParams.model_fields))
 def test_negative_or_nan_parameter_raises_naming_it(name: str) -> None:
     for bad in (-1.0, float("nan")):
-        with pytest.raises(ValueError, match=f"^{name}:"):
+        with pytest.raises(ValueError, match=name) as caught:
             ImuNoiseParams(**{name: bad})
+        assert re.match(f"{name}: must be", problem(caught.value))  # one line, naming it
 
 
 @pytest.mark.parametrize(
@@ -280,8 +282,9 @@ def test_negative_or_nan_parameter_raises_naming_it(name: str) -> None:
     ],
 )
 def test_inconsistent_parameters_raise(kwargs: dict[str, float], name: str) -> None:
-    with pytest.raises(ValueError, match=f"^{name}:"):
+    with pytest.raises(ValueError, match=name) as caught:
         ImuNoiseParams(**kwargs)
+    assert problem(caught.value).startswith(f"{name}:")
 
 
 def test_model_argument_errors() -> None:
