@@ -19,6 +19,7 @@ stages:
       - impc/scale
       - impc/baselines/config.py
       - impc/errors.py
+      - impc/arrays.py
       - impc/evaluation/names.py
       - impc/imperative/config.py
       - impc/ingest/sources.py
@@ -46,6 +47,7 @@ stages:
       - impc/baselines/config.py
       - impc/dynamics
       - impc/errors.py
+      - impc/arrays.py
       - impc/evaluation/names.py
       - impc/imperative/config.py
       - impc/reallog/config.py
@@ -81,6 +83,7 @@ stages:
         - impc/stages/sections.py
         - impc/baselines/config.py
         - impc/errors.py
+        - impc/arrays.py
         - impc/evaluation/names.py
         - impc/ingest/sources.py
         - impc/reallog/config.py
@@ -116,6 +119,7 @@ stages:
       - impc/scale
       - impc/baselines/config.py
       - impc/errors.py
+      - impc/arrays.py
       - impc/evaluation/names.py
       - impc/ingest/sources.py
       - impc/io
@@ -150,6 +154,7 @@ stages:
       - impc/baselines/config.py
       - impc/control
       - impc/errors.py
+      - impc/arrays.py
       - impc/evaluation/names.py
       - impc/imperative
       - impc/ingest/sources.py
@@ -180,6 +185,7 @@ stages:
       - impc/stages/train_ppo.py
       - impc/stages/sections.py
       - impc/errors.py
+      - impc/arrays.py
       - impc/evaluation/names.py
       - impc/imperative/config.py
       - impc/ingest/sources.py
@@ -216,6 +222,7 @@ stages:
       - impc/scale
       - impc/dynamics
       - impc/errors.py
+      - impc/arrays.py
       - impc/estimation
       - impc/ingest/sources.py
       - impc/io
@@ -255,6 +262,7 @@ stages:
       - impc/stages/sections.py
       - impc/scale
       - impc/errors.py
+      - impc/arrays.py
       - impc/ingest/sources.py
       - impc/io
       - impc/reallog/config.py
@@ -282,6 +290,7 @@ stages:
       - impc/baselines/config.py
       - impc/dynamics
       - impc/errors.py
+      - impc/arrays.py
       - impc/evaluation/names.py
       - impc/imperative/config.py
       - impc/ingest/sources.py

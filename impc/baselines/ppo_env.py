@@ -45,6 +45,7 @@ import numpy as np
 import numpy.typing as npt
 from stable_baselines3.common.vec_env import VecEnv
 
+from impc.arrays import F32, F64
 from impc.baselines.config import PPOEnvConfig
 from impc.dynamics.vehicle import VehicleParams
 from impc.sim.config import FlightSpec, SimConfig
@@ -52,8 +53,6 @@ from impc.sim.scenario import Scenario, WindSpec
 from impc.sim.simulator import Simulator
 from impc.sim.wind import WindDirection, WindKind
 
-F64 = npt.NDArray[np.float64]
-F32 = npt.NDArray[np.float32]
 OBS_SIZE = 15
 ACT_SIZE = 4
 

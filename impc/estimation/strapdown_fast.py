@@ -12,12 +12,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-import numpy.typing as npt
 from numba import njit
 
+from impc.arrays import F64
 from impc.dynamics.state import GRAVITY_M_S2
-
-F64 = npt.NDArray[np.float64]
 
 
 @njit(cache=True)

@@ -8,10 +8,10 @@ from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
-import numpy.typing as npt
 import polars as pl
 from torch import Tensor
 
+from impc.arrays import F64
 from impc.dynamics.vehicle import VehicleParams
 from impc.evaluation.stacked import StackedController, stacked_estimator
 from impc.evaluation.variants import Flyable
@@ -23,8 +23,6 @@ from impc.sim.loop import fly_plant
 from impc.sim.plant import Controller, Estimator, EstimatorFactory, PlantFactory, SimResult
 from impc.sim.scenario import Scenario, WindSpec
 from impc.sim.simulator import fly, rigid_body_plant
-
-F64 = npt.NDArray[np.float64]
 
 
 @dataclass(frozen=True)

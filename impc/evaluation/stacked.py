@@ -5,14 +5,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-import numpy.typing as npt
 import torch
 from torch import Tensor
 
+from impc.arrays import F64
 from impc.estimation.strapdown_fast import FastStrapdown
 from impc.sim.plant import Controller, Estimator, EstimatorFactory
-
-F64 = npt.NDArray[np.float64]
 
 
 class StackedController:

@@ -23,15 +23,13 @@ import numpy.typing as npt
 import torch
 from torch import Tensor
 
+from impc.arrays import F64, I64
 from impc.dynamics.rotation import quat_to_euler, quat_to_matrix
 from impc.dynamics.vehicle import VehicleParams
 from impc.errors import LogError
 from impc.io.flight import FlightLog, StateSeries
 from impc.io.reader import find_flights, read_flight
 from impc.io.schema import TOPIC_CONTROL, TOPIC_GROUND_TRUTH, TOPIC_IMU
-
-F64 = npt.NDArray[np.float64]
-I64 = npt.NDArray[np.int64]
 
 
 @dataclass(frozen=True)

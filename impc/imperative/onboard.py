@@ -11,16 +11,15 @@ import json
 from pathlib import Path
 
 import numpy as np
-import numpy.typing as npt
 import torch
 from safetensors.torch import load_file
 
+from impc.arrays import F64
 from impc.errors import ImpcError
 from impc.estimation.strapdown_fast import FastStrapdown
 from impc.imperative.denoiser import DenoiserConfig, ImuDenoiser
 from impc.sim.simulator import EstimatorFactory
 
-F64 = npt.NDArray[np.float64]
 WEIGHTS_FILE = "weights.safetensors"
 CONFIG_FILE = "config.json"
 _PREFIX = "denoiser."

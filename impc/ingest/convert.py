@@ -17,10 +17,11 @@ from typing import Any
 import numpy as np
 
 import impc
+from impc.arrays import F64, I64, Mask
 from impc.errors import LogError
 from impc.ingest.kind import check_kind
 from impc.ingest.quality import assess, longest_run, repair_order, true_runs
-from impc.ingest.record import BOOL, F64, I64, SERIES_FIELDS, Series, SourceRecord, file_sha256
+from impc.ingest.record import SERIES_FIELDS, Series, SourceRecord, file_sha256
 from impc.ingest.ros import read_ros
 from impc.ingest.sources import QualityConfig, SourceConfig
 from impc.ingest.ulog import read_ulog
@@ -64,7 +65,7 @@ def _r(x: float) -> float:
     return round(float(x), 6)
 
 
-def _runs_s(t: I64, mask: BOOL, t0: int) -> list[list[float]]:
+def _runs_s(t: I64, mask: Mask, t0: int) -> list[list[float]]:
     return [[_r((t[a] - t0) * 1e-9), _r((t[b - 1] - t0) * 1e-9)] for a, b in true_runs(mask)]
 
 
@@ -72,7 +73,7 @@ def _segment(src: SourceConfig, rec: SourceRecord, path: Path) -> tuple[int, int
     """Choose ``[lo, hi]`` (ns, inclusive) on the sorted IMU times; metadata of the choice."""
     t = np.sort(rec.series["imu"].t_ns)
     t0 = int(t[0])
-    mask: BOOL = np.ones(len(t), dtype=bool)
+    mask: Mask = np.ones(len(t), dtype=bool)
     seg = src.segment
     info: dict[str, Any] = {"select": seg.select, "window_s": seg.window_s}
     if seg.window_s is not None:

@@ -26,9 +26,8 @@ Example:
 from __future__ import annotations
 
 import numpy as np
-import numpy.typing as npt
 
-F64 = npt.NDArray[np.float64]
+from impc.arrays import F64
 
 _S = float(np.sqrt(0.5))
 _Q_ENU_NED = np.array([0.0, -_S, -_S, 0.0])  # π about (1, 1, 0)/√2, sign: see module doc

@@ -15,11 +15,11 @@ import numpy as np
 from rich.table import Table
 from rosbags.highlevel import AnyReader
 
+from impc.arrays import I64
 from impc.errors import LogError
 from impc.ingest.bag_check import check_bag
 from impc.ingest.kind import detect_kind
 from impc.ingest.quality import assess
-from impc.ingest.record import I64
 from impc.ingest.sources import QualityConfig
 from impc.ingest.ulog import load_ulog
 

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from impc.ingest.record import BOOL, I64
+from impc.arrays import I64, Mask
 from impc.ingest.sources import QualityConfig
 
 _MAX_LISTED = 20  # longest gaps / rate-change runs written out in full
@@ -139,13 +139,13 @@ def _rate_changes(st: I64, period: float, t0_ns: int, cfg: QualityConfig) -> dic
     }
 
 
-def true_runs(mask: BOOL) -> list[tuple[int, int]]:
+def true_runs(mask: Mask) -> list[tuple[int, int]]:
     """Half-open index runs ``[a, b)`` where ``mask`` (n,) is True, in order."""
     edges = np.flatnonzero(np.diff(np.concatenate(([0], mask.astype(np.int8), [0]))))
     return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
 
 
-def longest_run(mask: BOOL) -> tuple[int, int] | None:
+def longest_run(mask: Mask) -> tuple[int, int] | None:
     """The longest True run ``[a, b)`` of ``mask`` (n,) (the earliest on ties), or None."""
     runs = true_runs(mask)
     if not runs:

@@ -16,14 +16,11 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import numpy.typing as npt
 
+from impc.arrays import F64, I64, Mask
 from impc.errors import LogError
 from impc.io.flight import ImuSeries, PoseSeries, StateSeries, WrenchSeries
 
-F64 = npt.NDArray[np.float64]
-I64 = npt.NDArray[np.int64]
-BOOL = npt.NDArray[np.bool_]
 Series = ImuSeries | StateSeries | WrenchSeries | PoseSeries
 
 #: FlightLog fields an adapter may fill, in the order the metadata lists them.
@@ -39,12 +36,12 @@ class StepFlag:
     """
 
     t_ns: I64
-    value: BOOL
+    value: Mask
 
-    def at(self, t_ns: I64) -> BOOL:
+    def at(self, t_ns: I64) -> Mask:
         """Evaluate the flag at times ``t_ns`` (m,) -> (m,) bool."""
         idx = np.searchsorted(self.t_ns, t_ns, side="right") - 1
-        out: BOOL = np.where(idx >= 0, self.value[np.clip(idx, 0, None)], False)
+        out: Mask = np.where(idx >= 0, self.value[np.clip(idx, 0, None)], False)
         return out
 
 

@@ -35,9 +35,10 @@ import numpy as np
 from rosbags.highlevel import AnyReader
 from rosbags.typesys import Stores, get_typestore
 
+from impc.arrays import F64, I64
 from impc.errors import LogError
 from impc.ingest.bag_check import check_bag
-from impc.ingest.record import F64, I64, Series, SourceRecord, check_finite
+from impc.ingest.record import Series, SourceRecord, check_finite
 from impc.io import schema
 from impc.io.flight import ImuSeries, PoseSeries, StateSeries, WrenchSeries
 

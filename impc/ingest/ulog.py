@@ -34,9 +34,10 @@ from typing import Any, TypeVar
 import numpy as np
 from pyulog import ULog
 
+from impc.arrays import F64, I64
 from impc.errors import LogError
 from impc.ingest.frames import quat_ned_frd_to_enu_flu, vec_frd_to_flu, vec_ned_to_enu
-from impc.ingest.record import F64, I64, Series, SourceRecord, StepFlag, check_finite
+from impc.ingest.record import Series, SourceRecord, StepFlag, check_finite
 from impc.ingest.ulog_scan import HEADER_MAGIC, scan_ulog, summarise
 from impc.io.flight import ImuSeries, StateSeries, WrenchSeries
 

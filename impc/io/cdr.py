@@ -22,10 +22,8 @@ import functools
 import numpy as np
 import numpy.typing as npt
 
+from impc.arrays import F64, I64
 from impc.io.schema import FLOAT_COUNT, MsgKind
-
-F64 = npt.NDArray[np.float64]
-I64 = npt.NDArray[np.int64]
 
 CDR_LE_HEADER = b"\x00\x01\x00\x00"
 """Encapsulation header of little-endian plain CDR (what ROS 2 writes)."""

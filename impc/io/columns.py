@@ -13,6 +13,7 @@ from collections.abc import Mapping
 import numpy as np
 import numpy.typing as npt
 
+from impc.arrays import F64, I64
 from impc.io.flight import ImuSeries, PoseSeries, StateSeries, WrenchSeries
 from impc.io.schema import (
     FLOAT_COUNT,
@@ -26,8 +27,6 @@ from impc.io.schema import (
     TopicSpec,
 )
 
-F64 = npt.NDArray[np.float64]
-I64 = npt.NDArray[np.int64]
 Series = ImuSeries | StateSeries | WrenchSeries | PoseSeries
 
 SERIES_TYPES: Mapping[MsgKind, type[Series]] = {

@@ -16,11 +16,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-import numpy.typing as npt
 import polars as pl
 import yaml
 
+from impc.arrays import F64, I64
 from impc.errors import LogError
 from impc.io import cdr
 from impc.io.columns import SeriesError, block_to_columns, check_times, columns_to_series
@@ -39,8 +38,6 @@ from impc.io.schema import (
     TopicSpec,
 )
 
-F64 = npt.NDArray[np.float64]
-I64 = npt.NDArray[np.int64]
 _YamlLoader: Any = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml when available
 
 

@@ -13,10 +13,9 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
-import numpy.typing as npt
 from scipy.spatial.transform import Rotation
 
-F64 = npt.NDArray[np.float64]
+from impc.arrays import F64
 
 
 @dataclass(frozen=True)

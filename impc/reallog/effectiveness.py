@@ -29,12 +29,11 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from impc.arrays import F64
 from impc.errors import LogError
 from impc.io.flight import FlightLog
 from impc.io.schema import TOPIC_CONTROL
 from impc.reallog.config import EffectivenessConfig
-
-F64 = npt.NDArray[np.float64]
 
 
 @dataclass(frozen=True)

@@ -21,12 +21,12 @@ import torch
 from scipy.spatial.transform import Rotation, Slerp
 from torch import Tensor
 
+from impc.arrays import I64
 from impc.errors import LogError
 from impc.estimation.preintegration import Preintegrated, preintegrate
 from impc.io.flight import FlightLog
 from impc.io.schema import TOPIC_GROUND_TRUTH
 
-I64 = npt.NDArray[np.int64]
 # Padding slots: gyro 1 rad/s held 1 ns (a 1.7e-9 rad rotation). Not exactly zero, where
 # so3_exp's unselected branch is 0/0 and its gradient NaN.
 PAD_DT_S = 1e-9

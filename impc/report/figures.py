@@ -10,12 +10,11 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
-import numpy.typing as npt
 from matplotlib.figure import Figure
 
+from impc.arrays import F64
 from impc.io.atomic import atomic_file
 
-F64 = npt.NDArray[np.float64]
 _AXES = ("roll φ", "pitch θ", "yaw ψ")
 # Fixed PNG metadata: no software version or date inside, so same data -> same bytes.
 PNG_METADATA = {"Software": None}

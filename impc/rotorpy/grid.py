@@ -21,7 +21,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-import numpy.typing as npt
 import polars as pl
 
 from impc.control.closed_loop import MPCController
@@ -36,8 +35,6 @@ from impc.rotorpy.wind import RotorPyWind, dryden, sample_wind
 from impc.scale.executor import DoneHook, Executor
 from impc.sim.config import FlightSpec, ImuSource, SimConfig
 from impc.sim.plant import PlantFactory, SimResult
-
-F64 = npt.NDArray[np.float64]
 
 
 @dataclass(frozen=True)

@@ -32,7 +32,8 @@ import numpy.typing as npt
 import torch
 from torch import Tensor
 
-F64 = npt.NDArray[np.float64]
+from impc.arrays import F64
+
 STATE_SIZE = 20
 
 

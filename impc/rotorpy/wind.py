@@ -18,12 +18,10 @@ from __future__ import annotations
 from typing import Protocol
 
 import numpy as np
-import numpy.typing as npt
 
+from impc.arrays import F64
 from impc.rotorpy.rng import LegacyStream
 from impc.sim.wind import WindProfile
-
-F64 = npt.NDArray[np.float64]
 
 
 class RotorPyWind(Protocol):

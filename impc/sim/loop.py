@@ -15,17 +15,11 @@ from collections.abc import Callable, Sequence
 import numpy as np
 import torch
 
+from impc.arrays import F64
 from impc.dynamics.rotation import quat_to_matrix
 from impc.estimation.strapdown_fast import FastStrapdown
 from impc.sim.config import FlightSpec, SimConfig
-from impc.sim.plant import (
-    F64,
-    Controller,
-    EstimatorFactory,
-    PlantFactory,
-    SimResult,
-    batch_duration,
-)
+from impc.sim.plant import Controller, EstimatorFactory, PlantFactory, SimResult, batch_duration
 
 
 class ClosedLoop:

@@ -19,10 +19,8 @@ import numpy as np
 import numpy.typing as npt
 from torch import Tensor
 
+from impc.arrays import F64, Mask
 from impc.sim.config import FlightSpec
-
-F64 = npt.NDArray[np.float64]
-Mask = npt.NDArray[np.bool_]
 
 
 class Controller(Protocol):

@@ -20,7 +20,8 @@ import numpy as np
 import numpy.typing as npt
 from numba import njit, prange
 
-F64 = npt.NDArray[np.float64]
+from impc.arrays import F64
+
 STATE_SIZE = 13
 
 

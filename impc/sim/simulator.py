@@ -21,6 +21,7 @@ import numpy as np
 import numpy.typing as npt
 import torch
 
+from impc.arrays import F64
 from impc.dynamics.mixer import Mixer
 from impc.dynamics.rotation import euler_to_quat
 from impc.dynamics.vehicle import VehicleParams
@@ -31,7 +32,6 @@ from impc.sim.plant import Controller, Estimator, EstimatorFactory, PlantFactory
 from impc.sim.rigid_body import STATE_SIZE, step_span
 from impc.sim.scenario import Scenario
 
-F64 = npt.NDArray[np.float64]
 _NOISE_CHUNK_S = 1.0
 
 

@@ -17,12 +17,10 @@ from dataclasses import dataclass
 from enum import StrEnum
 
 import numpy as np
-import numpy.typing as npt
 from pydantic import model_validator
 
+from impc.arrays import F64
 from impc.config import StrictConfig
-
-F64 = npt.NDArray[np.float64]
 
 
 class AeroParams(StrictConfig):

@@ -26,6 +26,7 @@ import torch
 from numba import njit, prange
 from torch import Tensor
 
+from impc.arrays import F64, I8
 from impc.control.ilqr import numba_settings as ks
 from impc.control.ilqr.numba_model import JAC_ROWS, step, step_jacobians
 from impc.control.ilqr.numba_riccati import WORK_ROWS, backward, nanmax
@@ -33,8 +34,6 @@ from impc.control.ilqr.result import SolveResult
 from impc.control.problem import OCPData, OCPStatic, Problem, build_problem
 from impc.control.settings import ILQRConfig
 
-F64 = npt.NDArray[np.float64]
-I8 = npt.NDArray[np.int8]
 NX, NU, NV = 12, 4, 16
 Body = tuple[float, F64, F64, float, float]  # (1/m, J, J⁻¹, g, dt)
 # Kernel arguments of a batch (all batch-major): the problem data, the bodies, the packed

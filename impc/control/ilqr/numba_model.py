@@ -20,11 +20,10 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-import numpy.typing as npt
 from numba import njit
 
-F64 = npt.NDArray[np.float64]
+from impc.arrays import F64
+
 NX = 12
 NU = 4
 NV = 16

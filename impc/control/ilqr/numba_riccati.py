@@ -22,14 +22,11 @@ constants below, which needs no array views (each view costs a reference-count u
 from __future__ import annotations
 
 import numpy as np
-import numpy.typing as npt
 from numba import njit
 
+from impc.arrays import F64, I8, Mask
 from impc.control.ilqr.numba_settings import QP_ARMIJO, QP_MAX_ITERATIONS, QP_TOL
 
-F64 = npt.NDArray[np.float64]
-I8 = npt.NDArray[np.int8]
-B1 = npt.NDArray[np.bool_]
 NX, NU, NV = 12, 4, 16
 # workspace rows (16 columns each): matrices first, then one row per vector
 _V, _FTV, _QM, _KQ = 0, 12, 28, 44  # V (12×12); Fᵀ V (16×12); Q (16×16); Kᵀ Q_vv (12×4)
@@ -87,7 +84,7 @@ def _chol_solve4(w: F64, b: F64, rb: int, out: F64, ro: int) -> None:
 
 
 @njit(cache=True, error_model="numpy")
-def _masked_chol(w: F64, free: B1) -> bool:
+def _masked_chol(w: F64, free: Mask) -> bool:
     """Factor ``D H D + (I − D)`` (H = rows ``_QR``, D = diag(free)) into rows ``_L``.
 
     The masked matrix is :func:`box_qp.masked_matrix`.
@@ -112,7 +109,7 @@ def _qp_value(w: F64, d: F64, r: int) -> float:
 @njit(cache=True, error_model="numpy")
 def _box_qp(
     w: F64, warm: F64, use_warm: bool, d: F64, side: I8, t: int, settings: F64, steps: F64,
-    free: B1,
+    free: Mask,
 ) -> bool:  # fmt: skip
     """Projected-Newton box QP of :func:`box_qp.solve_box_qp` for one 4×4 problem.
 
@@ -260,7 +257,7 @@ def _stage_value(K: F64, k: F64, t: int, w: F64) -> tuple[float, float]:
 def backward(
     C: F64, c: F64, nu_ref: F64, C_N: F64, c_N: F64, x_ref_N: F64, lower: F64, upper: F64,
     Fxv: F64, x: F64, v: F64, reg: float, warm: F64, use_warm: bool,
-    K: F64, k: F64, side: I8, settings: F64, qp_steps: F64, w: F64, free: B1,
+    K: F64, k: F64, side: I8, settings: F64, qp_steps: F64, w: F64, free: Mask,
 ) -> tuple[bool, float, float]:  # fmt: skip
     """Riccati pass of :func:`riccati.backward_pass` with a box QP per stage.
 

@@ -10,11 +10,9 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-import numpy.typing as npt
 
+from impc.arrays import F64
 from impc.control.settings import ILQRConfig
-
-F64 = npt.NDArray[np.float64]
 
 # Field order of ``KernelSettings.scalars``.
 MAX_ITERATIONS, TOL_STEP, REG_INIT, REG_MIN, REG_MAX, REG_FACTOR, ARMIJO = range(7)
