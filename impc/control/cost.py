@@ -17,7 +17,7 @@ around hover (|angles| well below the 90° pitch singularity, no yaw wrap in a 0
 from __future__ import annotations
 
 import torch
-from pydantic import model_validator
+from pydantic import Field
 from torch import Tensor
 
 from impc.config import StrictConfig
@@ -43,26 +43,13 @@ class CostWeights(StrictConfig):
         terminal_factor: Q_N = terminal_factor · Q_xx (0 disables the terminal cost).
     """
 
-    position: float = 0.0
-    euler: float = 400.0
-    velocity: float = 1.0
-    rate: float = 4.0
-    thrust: float = 0.02
-    torque: float = 2.0
-    terminal_factor: float = 10.0
-
-    @model_validator(mode="after")
-    def _valid(self) -> CostWeights:
-        for name in ("position", "euler", "velocity", "rate", "thrust", "torque"):
-            if not getattr(self, name) >= 0.0:
-                raise ValueError(f"CostWeights.{name} must be >= 0, got {getattr(self, name)}")
-        if self.thrust <= 0.0 or self.torque <= 0.0:
-            raise ValueError("CostWeights.thrust and CostWeights.torque must be > 0")
-        if not self.terminal_factor >= 0.0:
-            raise ValueError(
-                f"CostWeights.terminal_factor must be >= 0, got {self.terminal_factor}"
-            )
-        return self
+    position: float = Field(0.0, ge=0.0)
+    euler: float = Field(400.0, ge=0.0)
+    velocity: float = Field(1.0, ge=0.0)
+    rate: float = Field(4.0, ge=0.0)
+    thrust: float = Field(0.02, gt=0.0)
+    torque: float = Field(2.0, gt=0.0)
+    terminal_factor: float = Field(10.0, ge=0.0)
 
     def diagonal(self, dtype: torch.dtype = torch.float64) -> Tensor:
         """The 16 diagonal entries of Q: (16,)."""
