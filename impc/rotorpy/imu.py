@@ -23,16 +23,14 @@ from collections.abc import Sequence
 from typing import Protocol
 
 import numpy as np
-import numpy.typing as npt
 import torch
 
+from impc.arrays import F64
 from impc.rotorpy.rng import LegacyStream, stream_seed
 from impc.rotorpy.vehicle import ROTORPY_GRAVITY_M_S2
 from impc.sensors.imu import ImuModel
 from impc.sensors.noise import ImuNoiseParams
 from impc.sim.config import ImuSource
-
-F64 = npt.NDArray[np.float64]
 
 
 class ImuBank(Protocol):
@@ -130,16 +128,8 @@ class EpsonImu:
         return g.numpy(), acc.numpy()
 
 
-def imu_bank(
-    source: ImuSource,
-    seeds: Sequence[int],
-    params: ImuNoiseParams,
-    unit_seed: int,
-    rate_hz: float,
-    noise_free: bool = False,
-) -> ImuBank:
-    """The IMUs of a batch of flights for ``source``."""
-    ours = epson_model(seeds, params, unit_seed, rate_hz, noise_free)
+def imu_bank(source: ImuSource, ours: ImuModel, seeds: Sequence[int]) -> ImuBank:
+    """The IMUs of a batch of flights for ``source``, from our model of them (``epson_model``)."""
     bank: ImuBank = RotorPyImuBank(ours, seeds) if source is ImuSource.ROTORPY else EpsonImu(ours)
     return bank
 

@@ -25,8 +25,9 @@ import numpy as np
 import numpy.typing as npt
 import torch
 
+from impc.arrays import F64
 from impc.dynamics.state import GRAVITY_M_S2
-from impc.rotorpy.imu import imu_bank
+from impc.rotorpy.imu import epson_model, imu_bank
 from impc.rotorpy.physics import RotorPyPhysics, hover_state
 from impc.rotorpy.rng import LegacyStream, stream_seed
 from impc.rotorpy.vehicle import ROTORPY_GRAVITY_M_S2, Airframe
@@ -36,7 +37,6 @@ from impc.sim.loop import fly_plant
 from impc.sim.plant import Controller, EstimatorFactory, PlantFactory, SimResult
 from impc.sim.simulator import initial_state
 
-F64 = npt.NDArray[np.float64]
 WindFactory = Callable[[FlightSpec], RotorPyWind]
 """Builds a flight's RotorPy wind object (default: its scenario's gust, :class:`GustWind`)."""
 
@@ -133,9 +133,8 @@ class RotorPyPlant:
             [sample_wind(wind(f), LegacyStream(stream_seed(f.seed, 3)), n_phys, dt)
              for f in flights]
         )  # (B, n_phys, 3)  # fmt: skip
-        self.sensors = imu_bank(
-            imu, seeds, cfg.imu, cfg.imu_unit_seed, cfg.imu_rate_hz, cfg.noise_free
-        )
+        ours = epson_model(seeds, cfg.imu, cfg.imu_unit_seed, cfg.imu_rate_hz, cfg.noise_free)
+        self.sensors = imu_bank(imu, ours, seeds)
         self.gyro_cov, self.accel_cov = self.sensors.gyro_cov, self.sensors.accel_cov
         self.rec = np.empty((B, n_imu + 1, 20))
         self.acc = np.empty((B, n_imu + 1, 6))
