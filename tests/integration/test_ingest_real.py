@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import shutil
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +15,7 @@ from typer.testing import CliRunner
 
 from impc.cli import app
 from impc.config import load_section
-from impc.errors import ImpcError, LogError
+from impc.errors import LogError
 from impc.ingest.frames import vec_frd_to_flu
 from impc.io.reader import read_flight
 from impc.stages.ingest import IngestConfig, ingest_file, load_sources, run
@@ -152,21 +152,7 @@ def test_truncated_ulog_cli(tmp_path: Path) -> None:
     max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture]
 )
 @given(data=st.data())
-def test_corrupted_ulog_fails_cleanly(tmp_path: Path, data: st.DataObject) -> None:
-    raw = bytearray((REAL / "px4_sitl_mission_groundtruth.ulg").read_bytes())
-    for _ in range(data.draw(st.integers(1, 8))):
-        raw[data.draw(st.integers(0, len(raw) - 1))] = data.draw(st.integers(0, 255))
-    bad = tmp_path / "bad.ulg"
-    bad.write_bytes(bytes(raw))
-    out = tmp_path / "out"
-    shutil.rmtree(out, ignore_errors=True)
-    err: ImpcError | None = None
-    try:
-        ingest_file(bad, "ulog", out)
-    except ImpcError as caught:  # any other exception fails the test
-        err = caught
-    if err is not None:
-        assert isinstance(err, LogError)
-        assert str(err).startswith(str(bad))
-        assert "\n" not in str(err)
-        assert not out.exists()
+def test_corrupted_ulog_fails_cleanly(
+    tmp_path: Path, data: st.DataObject, corrupt_ingest: Callable[..., None]
+) -> None:
+    corrupt_ingest(REAL / "px4_sitl_mission_groundtruth.ulg", "ulog", data, tmp_path)

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import shutil
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -11,8 +11,6 @@ from hypothesis import strategies as st
 from typer.testing import CliRunner
 
 from impc.cli import app
-from impc.errors import ImpcError, LogError
-from impc.stages.ingest import ingest_file
 
 from .conftest import BagFactory
 
@@ -85,28 +83,12 @@ def test_missing_file(tmp_path: Path) -> None:
 )
 @given(data=st.data())
 def test_corrupted_bag_fails_cleanly(
-    make_bag: BagFactory, tmp_path: Path, data: st.DataObject
+    make_bag: BagFactory, tmp_path: Path, data: st.DataObject, corrupt_ingest: Callable[..., None]
 ) -> None:
     bag = tmp_path / "synthetic.bag"
     if not bag.exists():
         make_bag("ros1")
-    raw = bytearray(bag.read_bytes())
-    for _ in range(data.draw(st.integers(1, 8))):
-        raw[data.draw(st.integers(0, len(raw) - 1))] = data.draw(st.integers(0, 255))
-    bad = tmp_path / "bad.bag"
-    bad.write_bytes(bytes(raw))
-    out = tmp_path / "out"
-    shutil.rmtree(out, ignore_errors=True)
-    err: ImpcError | None = None
-    try:
-        ingest_file(bad, "ros1", out)
-    except ImpcError as caught:  # any other exception fails the test
-        err = caught
-    if err is not None:
-        assert isinstance(err, LogError)
-        assert str(err).startswith(str(bad))
-        assert "\n" not in str(err)
-        assert not out.exists()
+    corrupt_ingest(bag, "ros1", data, tmp_path)
 
 
 def test_inspect_bad_file(tmp_path: Path) -> None:

@@ -87,13 +87,8 @@ def test_hover_with_our_controller_holds_attitude_within_1deg_for_1s() -> None:
 
 
 def test_gust_wind_object_blows_our_profile_and_streams_restore_global_state() -> None:
-    spec = WindSpec(
-        kind=WindKind.IMPULSE,
-        speed_m_s=20.0,
-        start_s=0.2,
-        duration_s=0.1,
-        direction=WindDirection.AGAINST_HEADING,
-    )
+    spec = WindSpec(kind=WindKind.IMPULSE, speed_m_s=20.0, start_s=0.2, duration_s=0.1)
+    assert spec.direction is WindDirection.AGAINST_HEADING  # the default
     wind = GustWind(spec.profile(), heading_rad=np.pi / 2, flight_duration_s=1.0)
     np.random.seed(123)  # noqa: NPY002 (the global generator RotorPy draws from)
     before = np.random.get_state()[1].copy()  # noqa: NPY002
