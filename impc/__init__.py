@@ -23,9 +23,9 @@ def _numba_cache_dir() -> None:
     """Key numba's on-disk cache by the compiled sources, before numba is imported.
 
     numba invalidates a cached kernel only when *its own* file changes: a kernel in
-    ``fast_ilqr.py`` that calls an edited ``fast_riccati.py`` would load the stale machine
-    code. One folder per fingerprint of every compiled module makes any edit a fresh compile.
-    A ``NUMBA_CACHE_DIR`` set by the user wins.
+    ``ilqr/numba_backend.py`` that calls an edited ``ilqr/numba_riccati.py`` would load the
+    stale machine code. One folder per fingerprint of every compiled module makes any edit a
+    fresh compile. A ``NUMBA_CACHE_DIR`` set by the user wins.
     """
     if "NUMBA_CACHE_DIR" in os.environ:
         return

@@ -34,7 +34,7 @@ def _compare(a: SolveResult, b: SolveResult) -> tuple[float, float]:
     return du, dx
 
 
-def test_fast_model_equals_torch_model() -> None:
+def test_numba_model_equals_torch_model() -> None:
     g = torch.Generator().manual_seed(3)
     x = 0.5 * torch.randn(6, 12, generator=g, dtype=F64)
     u = torch.randn(6, 4, generator=g, dtype=F64) + torch.tensor([14.0, 0, 0, 0], dtype=F64)
