@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import os
 from pathlib import Path
@@ -13,13 +14,30 @@ import impc
 ROOT = Path(impc.__file__).parent
 
 
+def _imported_modules(path: Path) -> set[str]:
+    """Dotted ``impc`` modules a file imports (``from pkg import mod`` counts ``pkg.mod``)."""
+    out: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        if isinstance(node, ast.Import):
+            out |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            out |= {node.module} | {f"{node.module}.{a.name}" for a in node.names}
+    return out
+
+
 def test_every_cached_kernel_module_is_in_the_fingerprint() -> None:
     cached = {
         p.relative_to(ROOT).as_posix()
         for p in ROOT.rglob("*.py")
         if "@njit(cache=True" in p.read_text(encoding="utf-8")
     }
-    assert cached == set(impc._NUMBA_SOURCES)
+    fingerprint = set(impc._NUMBA_SOURCES)
+    assert cached <= fingerprint
+    # A module without a cached kernel belongs there only when a kernel module imports it:
+    # numba freezes the globals a kernel reads (numba_settings' field indices) into its code.
+    imported = set().union(*(_imported_modules(ROOT / c) for c in cached))
+    for extra in sorted(fingerprint - cached):
+        assert "impc." + extra.removesuffix(".py").replace("/", ".") in imported, extra
 
 
 def test_cache_dir_is_keyed_by_the_sources(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
