@@ -1,7 +1,7 @@
 """The paper's own numbers (He, Qiu, Geng, L4DC 2025, Tables 1–3), for side-by-side columns.
 
 Transcribed from the paper's LaTeX source; ``tests/unit/report/test_paper.py`` checks every
-value against ``../shared/reference/imperative_mpc_l4dc2025.tex`` when it is present.
+value against that source when ``IMPC_PAPER_TEX`` names a copy of it (it is not shipped).
 ``None`` marks the paper's ✗ (lost control). Table 2 holds the "Customized" (Python
 simulation) rows, the setting our simulator reproduces.
 """

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 from pathlib import Path
 
@@ -9,14 +10,16 @@ import pytest
 
 from impc.report import paper
 
-TEX = Path(__file__).resolve().parents[4] / "shared" / "reference" / "imperative_mpc_l4dc2025.tex"
+# The paper's LaTeX source is not redistributed with the project: point IMPC_PAPER_TEX at a
+# copy (e.g. the arXiv source) to check the transcription against it.
+TEX = Path(os.environ.get("IMPC_PAPER_TEX", "imperative_mpc_l4dc2025.tex"))
 
 
 def _numbers(text: str) -> list[float]:
     return [float(m) for m in re.findall(r"\$\\?\\?(?:mathbf\{)?(\d+\.\d+)", text)]
 
 
-@pytest.mark.skipif(not TEX.is_file(), reason="../shared/reference not present")
+@pytest.mark.skipif(not TEX.is_file(), reason="IMPC_PAPER_TEX names no LaTeX source")
 def test_tables_match_the_latex_source() -> None:
     tex = TEX.read_text(encoding="utf-8")
     t1 = tex[
