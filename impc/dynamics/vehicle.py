@@ -5,13 +5,19 @@ Defaults are 3DR Iris class, from PX4's Gazebo ``iris`` model (``Tools/simulatio
 rotor hubs at (±0.13, ±0.22) m (arm length 0.2555 m, 59.4° from the body x axis),
 motor constant 5.84e-6 N/(rad/s)² with a 1100 rad/s speed limit (7.07 N per rotor) and a
 moment constant of 0.06 m (yaw reaction torque per newton of thrust).
+
+The motor time constant and the control delay default to 0: the Iris of the default study is
+flown without either (the paper's simulator has neither). A vehicle that has them (a twin, a
+vehicle file) records them in its dump; at 0 they are left out of it, so the Iris's dump (the
+``vehicle`` of every generated flight's metadata) is the one it always was.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any
 
-from pydantic import Field, model_validator
+from pydantic import Field, SerializerFunctionWrapHandler, model_serializer, model_validator
 
 from impc.config import StrictConfig
 from impc.dynamics.state import GRAVITY_M_S2
@@ -22,6 +28,10 @@ IRIS_ARM_LENGTH_M = math.hypot(0.13, 0.22)
 IRIS_ARM_ANGLE_RAD = math.atan2(0.22, 0.13)
 IRIS_ROTOR_THRUST_MAX_N = 5.84e-6 * 1100.0**2
 IRIS_YAW_MOMENT_COEFF_M = 0.06
+
+
+_ACTUATION = ("motor_time_constant_s", "control_delay_s")
+"""The fields a dump leaves out at 0 (module docstring)."""
 
 
 def _check_inertia(name: str, inertia: tuple[tuple[float, float, float], ...]) -> None:
@@ -69,6 +79,8 @@ class VehicleParams(StrictConfig):
         rotor_thrust_max_n: highest thrust a rotor delivers, N.
         yaw_moment_coeff_m: reaction torque about body z per newton of rotor thrust, m.
         gravity_m_s2: gravitational acceleration, m/s².
+        motor_time_constant_s: first-order lag of each rotor's thrust, s (0: none).
+        control_delay_s: delay from a command to the rotors, s (0: none).
     """
 
     mass_kg: float = IRIS_MASS_KG
@@ -81,6 +93,8 @@ class VehicleParams(StrictConfig):
     rotor_thrust_max_n: float = IRIS_ROTOR_THRUST_MAX_N
     yaw_moment_coeff_m: float = IRIS_YAW_MOMENT_COEFF_M
     gravity_m_s2: float = GRAVITY_M_S2
+    motor_time_constant_s: float = 0.0
+    control_delay_s: float = 0.0
 
     @model_validator(mode="after")
     def _physical(self) -> VehicleParams:
@@ -93,7 +107,8 @@ class VehicleParams(StrictConfig):
             raise ValueError(f"arm_angle_rad must lie in (0, π/2), got {self.arm_angle_rad}")
         if not 0 <= self.rotor_thrust_min_n < self.rotor_thrust_max_n:
             raise ValueError(
-                "rotor thrust limits need 0 <= rotor_thrust_min_n < rotor_thrust_max_n, got "
+                "rotor_thrust_max_n: rotor thrust limits need "
+                "0 <= rotor_thrust_min_n < rotor_thrust_max_n, got "
                 f"{self.rotor_thrust_min_n}, {self.rotor_thrust_max_n}"
             )
         if not (math.isfinite(self.yaw_moment_coeff_m) and self.yaw_moment_coeff_m > 0):
@@ -103,7 +118,20 @@ class VehicleParams(StrictConfig):
                 "rotor_thrust_max_n: four rotors cannot lift the vehicle "
                 f"({4 * self.rotor_thrust_max_n:.2f} N < {self.mass_kg * self.gravity_m_s2:.2f} N)"
             )
+        for name in _ACTUATION:
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"{name} must be finite and >= 0, got {v}")
         return self
+
+    @model_serializer(mode="wrap")
+    def _dump(self, handler: SerializerFunctionWrapHandler) -> dict[str, Any]:
+        """The fields, less a motor lag or a control delay of 0 (module docstring)."""
+        d: dict[str, Any] = handler(self)
+        for name in _ACTUATION:
+            if getattr(self, name) == 0.0:
+                d.pop(name, None)
+        return d
 
     @property
     def hover_thrust_n(self) -> float:
