@@ -6,6 +6,7 @@ stages:
   generate:
     cmd: impc-pipeline generate --params pipeline/params.yaml
     deps:
+      - ${paths.vehicle_file}
       - ${paths.scenarios_dir}
       - impc/sim
       - impc/dynamics
@@ -30,6 +31,7 @@ stages:
     params:
       - pipeline/params.yaml:
           - generate
+          - paths.vehicle_file
           - paths.scenarios_dir
           - paths.sim_dir
     outs:
@@ -106,6 +108,7 @@ stages:
   train_rounds:
     cmd: impc-pipeline train-rounds --params pipeline/params.yaml
     deps:
+      - ${paths.vehicle_file}
       - ${paths.scenarios_dir}
       - impc/imperative
       - impc/sim
@@ -131,6 +134,7 @@ stages:
     params:
       - pipeline/params.yaml:
           - train_rounds
+          - paths.vehicle_file
           - generate.noise
           - paths.scenarios_dir
           - paths.models_dir
@@ -177,6 +181,7 @@ stages:
   train_ppo:
     cmd: impc-pipeline train-ppo --params pipeline/params.yaml
     deps:
+      - ${paths.vehicle_file}
       - impc/baselines
       - impc/sim
       - impc/dynamics
@@ -198,6 +203,7 @@ stages:
     params:
       - pipeline/params.yaml:
           - train_ppo
+          - paths.vehicle_file
           - paths.models_dir
     outs:
       - ${paths.models_dir}/ppo
@@ -205,6 +211,7 @@ stages:
   eval:
     cmd: impc-pipeline eval --params pipeline/params.yaml
     deps:
+      - ${paths.vehicle_file}
       - ${paths.scenarios_dir}
       - ${paths.models_dir}/imu_plus
       - ${paths.models_dir}/mpc_plus
@@ -234,6 +241,7 @@ stages:
     params:
       - pipeline/params.yaml:
           - eval
+          - paths.vehicle_file
           - paths.scenarios_dir
           - paths.models_dir
           - paths.reports_dir
@@ -243,6 +251,7 @@ stages:
   eval_rotorpy:
     cmd: impc-pipeline eval-rotorpy --params pipeline/params.yaml
     deps:
+      - ${paths.vehicle_file}
       - ${paths.scenarios_dir}
       - ${paths.models_dir}/imu_plus
       - ${paths.models_dir}/mpc_plus
@@ -273,6 +282,7 @@ stages:
     params:
       - pipeline/params.yaml:
           - eval_rotorpy
+          - paths.vehicle_file
           - paths.scenarios_dir
           - paths.models_dir
           - paths.rotorpy_dir

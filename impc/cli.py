@@ -356,6 +356,10 @@ def simulate(
     controller: Annotated[str, typer.Option(help="pd or mpc")] = "pd",
     figure: Annotated[Path, typer.Option(help="PNG of attitude vs time")] = Path("simulate.png"),
     noise_free: Annotated[bool, typer.Option(help="switch all noise off")] = False,
+    vehicle: Annotated[
+        Path | None,
+        typer.Option(help="vehicle file (e.g. pipeline/vehicles/iris.yaml); default: the Iris"),
+    ] = None,
 ) -> None:
     """Fly one scenario closed loop; print settling time, RMSE, SSE; plot attitude vs time."""
     from rich.console import Console
@@ -367,7 +371,7 @@ def simulate(
         kind = stage.ControllerKind(controller)
     except ValueError:
         raise ConfigError(f"--controller must be pd or mpc, got {controller!r}") from None
-    res = stage.run(scenario, seed, kind, figure, noise_free)
+    res = stage.run(scenario, seed, kind, figure, noise_free, vehicle)
     m = res.metrics
     table = Table(title=f"{res.scenario.name} ({kind.value}, seed {seed})")
     for col in ("ST (s)", "RMSE (°)", "RMSE after ST (°)", "SSE (°)", "IMU (1e-3 rad)", "lost"):

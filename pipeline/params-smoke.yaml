@@ -1,6 +1,7 @@
 # Smoke-test parameters: the same graph as params.yaml on a tiny budget (CI runs it).
 # Use: cp pipeline/params-smoke.yaml pipeline/params.yaml in a scratch copy, then dvc repro.
-paths: {scenarios_dir: pipeline/scenarios, sources_file: pipeline/sources.yaml,
+paths: {scenarios_dir: pipeline/scenarios, vehicle_file: pipeline/vehicles/iris.yaml,
+  sources_file: pipeline/sources.yaml,
   samples_dir: datasets/samples, sim_dir: datasets/sim,
   real_dir: datasets/real, models_dir: datasets/models, reports_dir: datasets/reports,
   rotorpy_dir: datasets/rotorpy}

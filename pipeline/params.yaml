@@ -3,6 +3,7 @@
 # overrides a value for one run.
 paths:
   scenarios_dir: pipeline/scenarios
+  vehicle_file: pipeline/vehicles/iris.yaml   # the vehicle generate, train_rounds, train_ppo, eval, eval_rotorpy fly
   sources_file: pipeline/sources.yaml
   samples_dir: datasets/samples   # the sample real logs, tracked by git (MANIFEST.md, licences)
   sim_dir: datasets/sim

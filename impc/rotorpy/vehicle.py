@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from impc.dynamics.mixer import rotor_positions_m
-from impc.dynamics.vehicle import IRIS_ROTOR_THRUST_MAX_N, VehicleParams
+from impc.dynamics.vehicle import VehicleParams
 
 ROTORPY_GRAVITY_M_S2 = 9.81
 """RotorPy's gravity (hard-coded in its ``Multirotor``); ours is 9.80665 m/s²."""
@@ -205,12 +205,23 @@ class Airframe:
 AIRFRAMES = ("iris", "hummingbird")
 
 
-def airframe(name: str) -> Airframe:
-    """``iris`` (ours, mapped) or ``hummingbird`` (RotorPy's own AscTec Hummingbird)."""
-    if name == "iris":
-        vehicle = VehicleParams()
-        assert vehicle.rotor_thrust_max_n == IRIS_ROTOR_THRUST_MAX_N
-        return Airframe(name, vehicle, to_rotorpy(vehicle))
+def airframe(name: str, ours: str = "iris", vehicle: VehicleParams | None = None) -> Airframe:
+    """``ours`` (our vehicle ``vehicle``, default the Iris, mapped) or ``hummingbird``
+    (RotorPy's own AscTec Hummingbird).
+
+    Our vehicle keeps the Iris's :class:`RotorPyExtras`, except a non-zero
+    ``motor_time_constant_s``, which replaces RotorPy's ``tau_m`` (RotorPy always lags its
+    rotors: at 0 it keeps the Iris sdf's 0.0125 s). RotorPy has no control delay: a vehicle
+    with one is refused.
+    """
+    if name == ours:
+        vehicle = VehicleParams() if vehicle is None else vehicle
+        if vehicle.control_delay_s != 0.0:
+            raise ValueError(f"airframe {name!r}: the RotorPy plant models no control delay")
+        extras = None
+        if vehicle.motor_time_constant_s != 0.0:
+            extras = RotorPyExtras(motor_time_constant_s=vehicle.motor_time_constant_s)
+        return Airframe(name, vehicle, to_rotorpy(vehicle, extras))
     if name == "hummingbird":
         from rotorpy.vehicles.hummingbird_params import quad_params
 

@@ -18,7 +18,6 @@ from typing import Any
 import polars as pl
 
 from impc.control.mpc import MPCConfig
-from impc.dynamics.vehicle import VehicleParams
 from impc.errors import ConfigError, ImpcError
 from impc.evaluation.grid import Cell, fly_cells
 from impc.evaluation.sweep import breaking_speeds, sweep_cells
@@ -40,6 +39,7 @@ from impc.scale.shards import shard_indices
 from impc.sim.config import SimConfig
 from impc.sim.scenario import Scenario, load_scenario
 from impc.sim.simulator import SimResult
+from impc.sim.vehicle_file import load_vehicle
 from impc.stages.sections import EvalConfig, Paths, load_stage
 
 SECTION = "eval"
@@ -84,11 +84,12 @@ def run(
     cfg: EvalConfig, paths: Paths, progress: Callable[[str, int, int], None] | None = None
 ) -> dict[str, Any]:
     """Fly, score and report; return the metrics written to ``metrics.json``."""
-    truth = VehicleParams()
+    vehicle = load_vehicle(paths.vehicle_file)
+    truth = vehicle.airframe
     guess = truth.scaled(cfg.mass_factor, cfg.inertia_factor)
     cells = plan_cells(cfg, paths.scenarios_dir)
     flyables = [load(v, paths.models_dir, guess, MPCConfig()) for v in cfg.variants]
-    sim = SimConfig()
+    sim = SimConfig(imu=vehicle.imu)
     sizes = Counter(c.scenario.duration_s for c in cells)
     per_variant = sum(
         len(shard_indices([0] * (n * cfg.seeds_per_cell), cfg.batch_size)) for n in sizes.values()

@@ -17,7 +17,6 @@ from typing import Any
 import polars as pl
 
 from impc.control.mpc import MPCConfig
-from impc.dynamics.vehicle import VehicleParams
 from impc.errors import ConfigError, ImpcError
 from impc.evaluation.grid import Cell
 from impc.evaluation.variants import load, model_dir
@@ -28,6 +27,7 @@ from impc.rotorpy.vehicle import AIRFRAMES, airframe
 from impc.scale.executor import open_executor
 from impc.sim.config import SimConfig
 from impc.sim.scenario import load_scenario
+from impc.sim.vehicle_file import load_vehicle
 from impc.stages.sections import EvalRotorPyConfig, Paths, load_stage
 
 SECTION = "eval_rotorpy"
@@ -38,10 +38,11 @@ def load_config(
 ) -> tuple[EvalRotorPyConfig, Paths]:
     """Section ``eval_rotorpy`` (with overrides) and :class:`Paths`."""
     cfg, paths = load_stage(EvalRotorPyConfig, params, SECTION, overrides)
+    known = (load_vehicle(paths.vehicle_file).name, *AIRFRAMES[1:])  # ours, then RotorPy's
     for name in cfg.airframes:
-        if name not in AIRFRAMES:
+        if name not in known:
             raise ConfigError(
-                f"eval_rotorpy.airframes: unknown {name!r} (known: {', '.join(AIRFRAMES)})", params
+                f"eval_rotorpy.airframes: unknown {name!r} (known: {', '.join(known)})", params
             )
     if not cfg.airframes:
         raise ConfigError("eval_rotorpy.airframes: name at least one airframe", params)
@@ -86,17 +87,21 @@ def run(
     progress: Callable[[str, int, int], None] | None = None,
 ) -> dict[str, Any]:
     """Fly every airframe's batch; write ``runs/``; return its metrics."""
-    truth = VehicleParams()
+    vehicle = load_vehicle(paths.vehicle_file)
+    truth = vehicle.airframe
     guess = truth.scaled(cfg.mass_factor, cfg.inertia_factor)
     cells, dryden_of = plan_cells(cfg, paths.scenarios_dir)
     mpc = MPCConfig()
     flyables = [load(v, paths.models_dir, guess, mpc) for v in cfg.variants]
-    sim = SimConfig()
+    sim = SimConfig(imu=vehicle.imu)
     n_batches = len({c.scenario.duration_s for c in cells})
     n_shards = len(cfg.airframes) * n_batches
     fleets = []
     for name in cfg.airframes:
-        af = airframe(name)
+        try:
+            af = airframe(name, vehicle.name, truth)
+        except ValueError as exc:
+            raise ConfigError(str(exc), paths.vehicle_file) from None
         fleets.append((af, [f for f in (on_airframe(fl, af, truth, mpc) for fl in flyables) if f]))
     finished = 0
 

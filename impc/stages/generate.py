@@ -33,6 +33,7 @@ from impc.scale.shards import shard_indices
 from impc.sim.config import FlightSpec, SimConfig
 from impc.sim.recording import flight_log
 from impc.sim.scenario import Scenario, load_scenarios
+from impc.sim.vehicle_file import load_vehicle
 from impc.stages.sections import GenerateConfig, Paths, SplitConfig, load_stage
 
 SECTION = "generate"
@@ -106,12 +107,13 @@ def run(
         flights: the plan, if already made by :func:`plan` (it validates the scenarios).
     """
     flights = plan(cfg, paths.scenarios_dir) if flights is None else flights
-    truth = VehicleParams()
+    vehicle = load_vehicle(paths.vehicle_file)
+    truth = vehicle.airframe
     believed = truth.scaled(cfg.controller.mass_factor, cfg.controller.inertia_factor)
     mpc_cfg = MPCConfig(horizon=cfg.controller.horizon, dt_s=cfg.controller.dt_s)
     if not math.isclose(cfg.controller.dt_s, 0.02):
         raise ConfigError("generate.controller.dt_s must equal the 50 Hz control period 0.02 s")
-    sim_cfg = SimConfig(**cfg.noise.model_dump())
+    sim_cfg = SimConfig(**cfg.noise.model_dump(), imu=vehicle.imu)
     common = {
         "source": {"kind": "sim", "simulator": "impc.sim"},
         "software_version": impc.__version__,

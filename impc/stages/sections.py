@@ -45,6 +45,12 @@ class Paths(StrictConfig):
     scenarios_dir: Path = Field(Path("pipeline/scenarios"), description="scenario YAML files")
     sources_file: Path = Field(Path("pipeline/sources.yaml"), description="the real logs")
     samples_dir: Path = Field(Path("datasets/samples"), description="the sample real logs")
+    vehicle_file: Path | None = Field(
+        None,
+        description="the vehicle generate, train_rounds, train_ppo, eval and eval_rotorpy fly "
+        "(impc/sim/vehicle_file.py); null: the Iris in code (= pipeline/vehicles/iris.yaml; "
+        "dvc.yaml needs a file)",
+    )
     sim_dir: Path = Field(Path("datasets/sim"), description="generate's flights")
     real_dir: Path = Field(Path("datasets/real"), description="ingested real flights")
     models_dir: Path = Field(Path("datasets/models"), description="trained models")

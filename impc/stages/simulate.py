@@ -22,6 +22,7 @@ from impc.report.figures import attitude_response
 from impc.sim.config import FlightSpec, SimConfig
 from impc.sim.scenario import Scenario, load_scenario
 from impc.sim.simulator import Controller, SimResult, fly
+from impc.sim.vehicle_file import load_vehicle
 
 DEFAULT_SCENARIO = Scenario(name="tilt_20", duration_s=3.0, initial_euler_deg=(20.0, 20.0, 20.0))
 
@@ -58,12 +59,16 @@ def run(
     controller: ControllerKind = ControllerKind.PD,
     figure: Path = Path("simulate.png"),
     noise_free: bool = False,
+    vehicle_file: Path | None = None,
 ) -> SimulateResult:
-    """Fly ``scenario`` (default: 20° on all axes, then hover) once and plot it."""
+    """Fly ``scenario`` (default: 20° on all axes, then hover) once and plot it.
+
+    The vehicle is ``vehicle_file``'s (:mod:`impc.sim.vehicle_file`; default: the Iris).
+    """
     sc = load_scenario(scenario) if isinstance(scenario, Path) else scenario or DEFAULT_SCENARIO
-    vehicle = VehicleParams()
-    sim = fly([FlightSpec(sc, seed)], make_controller(controller, vehicle), vehicle,
-              SimConfig(noise_free=noise_free))  # fmt: skip
+    vf = load_vehicle(vehicle_file)
+    vehicle, sim_cfg = vf.airframe, SimConfig(noise_free=noise_free, imu=vf.imu)
+    sim = fly([FlightSpec(sc, seed)], make_controller(controller, vehicle), vehicle, sim_cfg)
     m = flight_metrics(sim, 0)
     t_s = sim.t_gt_ns / 1e9
     euler = np.degrees(quat_to_euler(torch.from_numpy(sim.gt_state[0, :, 6:10])).numpy())

@@ -37,6 +37,7 @@ from impc.io.atomic import atomic_dir
 from impc.scale.executor import open_executor
 from impc.sim.config import NoiseConfig, SimConfig
 from impc.sim.scenario import load_scenarios
+from impc.sim.vehicle_file import load_vehicle
 from impc.stages.sections import Paths, TrainRoundsConfig, load_stage
 
 SECTION = "train_rounds"
@@ -74,12 +75,14 @@ def run(
     """Run every round and write the outputs; return the output folder."""
     tc = rounds_trainer(cfg.rounds, cfg.trainer)
     scenarios = load_scenarios(paths.scenarios_dir, cfg.rounds.scenarios)
-    truth = VehicleParams()
-    sim_cfg = SimConfig(**noise.model_dump())
+    vehicle = load_vehicle(paths.vehicle_file)
+    truth = vehicle.airframe
+    sim_cfg = SimConfig(**noise.model_dump(), imu=vehicle.imu)
     name = f"rounds_{tc.variant}"
     ckpt = paths.models_dir / ".checkpoints" / f"{name}.pt"
     key = hashlib.sha256(json.dumps([cfg.model_dump(mode="json"), noise.model_dump(mode="json"),
-                                     [s.model_dump(mode="json") for s in scenarios]],
+                                     [s.model_dump(mode="json") for s in scenarios],
+                                     vehicle.model_dump(mode="json")],
                                     sort_keys=True).encode()).hexdigest()  # fmt: skip
     state, rows, start = make_state(tc, truth), [], 0
     ckpt.with_suffix(".json").unlink(missing_ok=True)  # the older layout's separate table
