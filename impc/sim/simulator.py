@@ -6,7 +6,9 @@ mixer saturates it to what the rotors can deliver; the truth is integrated over 
 with the paper's input noise (σ = 1e-4 N / N·m per 1 kHz step) and attitude noise
 (σ = 8.73e-2 rad/s² angular acceleration per 1 kHz step); the IMU samples the truth at
 200 Hz and feeds the estimator. A flight whose tilt exceeds 60° or that reaches the ground
-is marked lost and frozen from then on (its log ends there).
+is marked lost and frozen from then on (its log ends there). A vehicle with a motor time
+constant or a control delay gets its command through :class:`~impc.sim.actuation.Actuators`
+(lagged and delayed per physics step); one with neither (the Iris) holds it over the period.
 
 :class:`Simulator` steps one control period at a time (the gymnasium environment uses it);
 :func:`fly` runs a whole batch under a :class:`Controller`.
@@ -26,6 +28,7 @@ from impc.dynamics.mixer import Mixer
 from impc.dynamics.rotation import euler_to_quat
 from impc.dynamics.vehicle import VehicleParams
 from impc.sensors.imu import ImuModel
+from impc.sim.actuation import Actuators
 from impc.sim.config import FlightSpec, SimConfig
 from impc.sim.loop import ClosedLoop, fly_plant
 from impc.sim.plant import Controller, Estimator, EstimatorFactory, PlantFactory, SimResult
@@ -89,6 +92,12 @@ class RigidBodyPlant:
         self._noise = np.zeros((B, self._chunk, 7))  # input (4) and attitude (3) noise
         self._imu_chunk = round(_NOISE_CHUNK_S * cfg.imu_rate_hz)
         self._imu_noise = np.zeros((B, self._imu_chunk, 6))
+        self._actuators: Actuators | None = None  # no lag, no delay: the command held (ZOH)
+        if vehicle.motor_time_constant_s != 0.0 or vehicle.control_delay_s != 0.0:
+            self._actuators = Actuators(
+                vehicle.motor_time_constant_s, vehicle.control_delay_s, cfg.physics_dt_s,
+                np.tile(self.hover, (B, 1)),
+            )  # fmt: skip
 
     @property
     def gyro_cov(self) -> F64:
@@ -130,11 +139,14 @@ class RigidBodyPlant:
         rec_f = np.empty((B, n_rec, 3))
         rec_d = np.empty((B, n_rec, 6))
         v = self.vehicle
+        u_noise = np.ascontiguousarray(self._noise[:, off : off + self._spc, 0:4])
+        if self._actuators is not None:  # per-step wrench: held at 0, delivered in the noise
+            u_noise = self._actuators.span(u, self._spc) + u_noise
+            u = np.zeros_like(u)
         step_span(
             self.state, u, step0, self._spc, cfg.physics_dt_s, v.mass_kg, self._J, self._Jinv,
             v.gravity_m_s2, cfg.aero.drag_gain_kg_m, self._cop, self._wind_w, self._wind_on,
-            cfg.aero.still_air_drag,
-            np.ascontiguousarray(self._noise[:, off : off + self._spc, 0:4]),
+            cfg.aero.still_air_drag, u_noise,
             np.ascontiguousarray(self._noise[:, off : off + self._spc, 4:7]), alive,
             cfg.steps_per_imu, rec_s, rec_f, rec_d,
         )  # fmt: skip
