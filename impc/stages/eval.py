@@ -46,8 +46,9 @@ SECTION = "eval"
 
 
 def load_config(params: Path, overrides: list[str] | None = None) -> tuple[EvalConfig, Paths]:
-    """Section ``eval`` (with overrides) and :class:`Paths`."""
+    """Section ``eval`` (with overrides) and :class:`Paths` (the vehicle file checked)."""
     cfg, paths = load_stage(EvalConfig, params, SECTION, overrides)
+    load_vehicle(paths.vehicle_file)
     if cfg.sweep.speeds_m_s != sorted(cfg.sweep.speeds_m_s) or not cfg.sweep.speeds_m_s:
         raise ConfigError("eval.sweep.speeds_m_s must be a non-empty increasing list", params)
     return cfg, paths

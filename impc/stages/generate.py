@@ -53,8 +53,11 @@ class PlannedFlight:
 
 
 def load_config(params: Path, overrides: list[str] | None = None) -> tuple[GenerateConfig, Paths]:
-    """Section ``generate`` (with overrides) and :class:`Paths` of ``params``."""
-    return load_stage(GenerateConfig, params, SECTION, overrides)
+    """Section ``generate`` (with overrides) and :class:`Paths` of ``params``; the vehicle
+    file is checked here, before anything flies."""
+    cfg, paths = load_stage(GenerateConfig, params, SECTION, overrides)
+    load_vehicle(paths.vehicle_file)
+    return cfg, paths
 
 
 def flight_seed(stage_seed: int, split: str, index: int) -> int:

@@ -18,8 +18,10 @@ SECTION = "train_ppo"
 
 
 def load_config(params: Path, overrides: list[str] | None = None) -> tuple[PPOTrainConfig, Paths]:
-    """Section ``train_ppo`` (with overrides) and :class:`Paths`."""
-    return load_stage(PPOTrainConfig, params, SECTION, overrides)
+    """Section ``train_ppo`` (with overrides) and :class:`Paths` (the vehicle file checked)."""
+    cfg, paths = load_stage(PPOTrainConfig, params, SECTION, overrides)
+    load_vehicle(paths.vehicle_file)
+    return cfg, paths
 
 
 def run(cfg: PPOTrainConfig, paths: Paths, progress: bool = True) -> PPOTrainResult:

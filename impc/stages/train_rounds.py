@@ -46,8 +46,10 @@ SECTION = "train_rounds"
 def load_config(
     params: Path, overrides: list[str] | None = None
 ) -> tuple[TrainRoundsConfig, NoiseConfig, Paths]:
-    """Section ``train_rounds`` (with overrides), ``generate.noise`` and :class:`Paths`."""
+    """Section ``train_rounds`` (with overrides), ``generate.noise`` and :class:`Paths` (the
+    vehicle file checked)."""
     cfg, paths = load_stage(TrainRoundsConfig, params, SECTION, overrides)
+    load_vehicle(paths.vehicle_file)
     return cfg, load_section(NoiseConfig, params, "generate.noise"), paths
 
 

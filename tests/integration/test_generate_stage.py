@@ -126,3 +126,46 @@ def test_flights_of_overrides_the_count_of_one_scenario(workdir: Path) -> None:
     cfg, _ = stage.load_config(workdir / "params.yaml", ["train.flights_of={gust: 3}"])
     names = [f.flight_id for f in stage.plan(cfg, workdir / "scenarios") if f.split == "train"]
     assert names == ["train_tilt_000", "train_tilt_001", *(f"train_gust_{j:03d}" for j in range(3))]
+
+
+def _with_vehicle(workdir: Path, vehicle_file: str | None) -> Path:
+    data = {**TINY, "paths": {**TINY["paths"], "vehicle_file": vehicle_file}}
+    path = workdir / f"params_{Path(vehicle_file or 'null').stem}.yaml"
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_generate_flies_the_vehicle_file_and_records_it(workdir: Path) -> None:
+    iris_file = Path(__file__).resolve().parents[2] / "pipeline" / "vehicles" / "iris.yaml"
+    quad = yaml.safe_load(iris_file.read_text(encoding="utf-8"))
+    quad["name"] = "quad"
+    quad["airframe"] |= {"mass_kg": 0.6, "motor_time_constant_s": 0.015, "control_delay_s": 0.008}
+    quad["airframe"]["inertia_kgm2"] = [
+        [0.3 * v for v in row] for row in quad["airframe"]["inertia_kgm2"]
+    ]
+    quad["imu"]["gyro_turn_on_bias_deg_s"] = 0.2
+    (workdir / "quad.yaml").write_text(yaml.safe_dump(quad))
+    runs = {}
+    for name, vf in (("null", None), ("iris", str(iris_file)), ("quad", "quad.yaml")):
+        cfg, paths = stage.load_config(_with_vehicle(workdir, vf))
+        stage.run(cfg, paths.model_copy(update={"sim_dir": workdir / "out" / name}))
+        runs[name] = _hashes(workdir / "out" / name)
+    assert runs["iris"] == runs["null"]  # the Iris file is the Iris of the code, to the byte
+    meta = read_metadata(workdir / "out" / "quad" / "train" / "train_tilt_000").raw
+    assert meta["vehicle"]["mass_kg"] == 0.6
+    assert meta["vehicle"]["inertia_kgm2"][0][0] == pytest.approx(0.3 * 0.029125)
+    assert meta["vehicle"]["motor_time_constant_s"] == 0.015
+    assert meta["vehicle"]["control_delay_s"] == 0.008
+    assert meta["noise"]["imu"]["gyro_turn_on_bias_deg_s"] == 0.2
+    iris = read_metadata(workdir / "out" / "iris" / "train" / "train_tilt_000").raw
+    assert "motor_time_constant_s" not in iris["vehicle"]
+
+
+def test_a_bad_vehicle_file_is_a_one_line_error(workdir: Path) -> None:
+    (workdir / "heavy.yaml").write_text("name: heavy\nairframe: {mass_kg: -1}\nimu: {}\n")
+    res = CliRunner().invoke(
+        app, ["generate", "--params", str(_with_vehicle(workdir, "heavy.yaml"))]
+    )
+    assert res.exit_code == 1
+    lines = [ln for ln in res.output.splitlines() if ln.strip()]
+    assert lines == ["error: heavy.yaml: missing vehicle key 'airframe.inertia_kgm2'"], res.output

@@ -42,7 +42,8 @@ def test_a_step_through_a_15_ms_lag_reaches_63_percent_at_15_ms() -> None:
     out = np.concatenate((out, act.span(np.ones((2, 4)), 20)), axis=1)  # across periods
     first = int(np.argmax(out[0, :, 0] >= 1.0 - math.exp(-1.0)))
     assert abs((first + 1) * DT - 0.015) <= DT + 1e-12  # ±1 physics step
-    assert np.all(np.diff(out[0, :, 0]) > 0) and np.all(out <= 1.0)
+    assert np.all(np.diff(out[0, :, 0]) > 0)
+    assert np.all(out <= 1.0)
     assert np.array_equal(out[0], out[1])
 
 
@@ -67,7 +68,9 @@ def test_the_plant_delays_the_torque_by_8_steps() -> None:
                 for k in range(3)]  # fmt: skip
         omega.append(np.concatenate(runs, axis=1)[0, :, 10])
     now, late = omega
-    assert np.all(late[: 20 + 8] == 0.0) and late[20 + 8] > 0.0 and now[20] > 0.0
+    assert np.all(late[: 20 + 8] == 0.0)
+    assert late[20 + 8] > 0.0
+    assert now[20] > 0.0
     np.testing.assert_allclose(late[28:], now[20:-8], rtol=1e-9, atol=1e-15)
 
 
@@ -75,7 +78,8 @@ def test_a_lagged_plant_flies_and_differs_from_the_iris() -> None:
     v = VehicleParams(motor_time_constant_s=0.015, control_delay_s=0.008)
     lagged = fly([FlightSpec(GUST, 3)], PDAttitudeController(v), v)
     iris = fly([FlightSpec(GUST, 3)], PDAttitudeController(v), VehicleParams())
-    assert np.isfinite(lagged.gt_state).all() and not lagged.lost[0]
+    assert np.isfinite(lagged.gt_state).all()
+    assert not lagged.lost[0]
     assert _digest(lagged) != _digest(iris)
 
 

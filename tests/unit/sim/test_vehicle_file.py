@@ -51,9 +51,7 @@ def test_the_params_files_name_the_iris_file(params: str) -> None:
 def test_a_written_vehicle_reads_back_equal_and_records_its_lag() -> None:
     twin = VehicleFile(
         name="twin",
-        airframe=VehicleParams(motor_time_constant_s=0.015, control_delay_s=0.008).scaled(
-            0.4, 0.3
-        ),
+        airframe=VehicleParams(motor_time_constant_s=0.015, control_delay_s=0.008).scaled(0.4, 0.3),
         imu=ImuNoiseParams(gyro_turn_on_bias_deg_s=0.2),
     )
     dumped = twin.model_dump(mode="json")
@@ -113,7 +111,8 @@ def test_bad_vehicles_are_one_line_errors_naming_the_file_and_key(
     with pytest.raises(ConfigError) as err:
         load_vehicle(path)
     text = str(err.value)
-    assert "\n" not in text and text.startswith(f"{path}: ")
+    assert "\n" not in text
+    assert text.startswith(f"{path}: ")
     assert message in text
 
 
@@ -125,7 +124,8 @@ def test_a_missing_vehicle_file(tmp_path: Path) -> None:
 def test_rotorpy_flies_our_vehicle_under_its_name_with_its_lag() -> None:
     iris = airframe("iris")
     ours = airframe("iris", "iris", VehicleParams())
-    assert ours.vehicle == iris.vehicle and repr(ours.quad_params) == repr(iris.quad_params)
+    assert ours.vehicle == iris.vehicle
+    assert repr(ours.quad_params) == repr(iris.quad_params)
     assert iris.quad_params["tau_m"] == 0.0125  # RotorPy always lags: the sdf's constant
     quad = VehicleParams(motor_time_constant_s=0.02).scaled(0.5, 0.5)
     assert airframe("quad", "quad", quad).quad_params["tau_m"] == 0.02
