@@ -142,8 +142,12 @@ def check_mcap(fh: BinaryIO, size: int) -> str | None:
     return None
 
 
+class DamagedBagError(LogError):
+    """A bag whose framing or records do not validate: salvage may keep part of it."""
+
+
 def check_bag(path: Path) -> None:
-    """Raise :class:`LogError` if a ROS 1 bag or an MCAP file of ``path`` is mis-framed.
+    """Raise :class:`DamagedBagError` if a ROS 1 bag or an MCAP file of ``path`` is mis-framed.
 
     Args:
         path: A ``.bag``, ``.mcap``, ``.db3`` file or a rosbag2 folder (its ``.mcap`` files
@@ -166,7 +170,7 @@ def check_bag(path: Path) -> None:
         except (OSError, struct.error) as exc:
             problem = f"cannot read ({type(exc).__name__})"
         if problem is not None:
-            raise LogError(f"not a readable bag (framing: {problem})", f)
+            raise DamagedBagError(f"not a readable bag (framing: {problem})", f)
 
 
-__all__ = ["MAX_CHUNK_BYTES", "check_bag", "check_mcap", "check_ros1"]
+__all__ = ["MAX_CHUNK_BYTES", "DamagedBagError", "check_bag", "check_mcap", "check_ros1"]

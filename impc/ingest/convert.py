@@ -48,7 +48,7 @@ def read_source(src: SourceConfig, path: Path) -> SourceRecord:
     check_kind(path, src.kind)
     if src.kind == "ulog":
         return read_ulog(path, src.topic_fields(), src.strict)
-    return read_ros(path, src.topic_fields(), src.stamp, src.odom_twist_frame)
+    return read_ros(path, src.topic_fields(), src.stamp, src.odom_twist_frame, src.strict)
 
 
 def _cut(series: Series, idx: I64) -> Series:
@@ -129,8 +129,9 @@ def _aux_summary(rec: SourceRecord, lo: int, hi: int, t0: int) -> dict[str, Any]
     return out
 
 
-def _damage_report(damage: list[dict[str, Any]], t0: int) -> dict[str, Any]:
-    """``rec.damage`` for the metadata: times as s from ``t0`` (ns), byte and piece totals."""
+def _damage_report(damage: list[dict[str, Any]], t0: int, kept: dict[str, int]) -> dict[str, Any]:
+    """``rec.damage`` for the metadata: times as s from ``t0`` (ns), byte and piece totals;
+    ``kept``: messages kept per source topic (salvaged bags; empty: not listed)."""
     dropped = []
     for d in damage:
         entry = {k: v for k, v in d.items() if k not in ("from_ns", "to_ns")}
@@ -138,7 +139,7 @@ def _damage_report(damage: list[dict[str, Any]], t0: int) -> dict[str, Any]:
             entry["from_s"] = None if d["from_ns"] is None else _r((d["from_ns"] - t0) * 1e-9)
             entry["to_s"] = None if d["to_ns"] is None else _r((d["to_ns"] - t0) * 1e-9)
         dropped.append(entry)
-    return {
+    report = {
         "policy": "kept what validates (strict: false)",
         "pieces_dropped": sum(int(d.get("count", 0)) for d in damage),
         "bytes_dropped": sum(int(d.get("bytes", 0)) for d in damage),
@@ -147,6 +148,9 @@ def _damage_report(damage: list[dict[str, Any]], t0: int) -> dict[str, Any]:
         ),
         "dropped": dropped,
     }
+    if kept:
+        report["messages_kept"] = kept
+    return report
 
 
 def build_flight(
@@ -181,7 +185,7 @@ def build_flight(
         reports[_TOPIC_OF[fld]] = assess(raw_t, t0, quality)
         series[fld] = _cut(s, inside[repair_order(raw_t)])
     if rec.damage:
-        reports["source_damage"] = _damage_report(rec.damage, t0)
+        reports["source_damage"] = _damage_report(rec.damage, t0, rec.damage_kept)
     present = [_TOPIC_OF[f] for f in SERIES_FIELDS if f in series]
     topic_map = {
         src_t: _TOPIC_OF[fld]

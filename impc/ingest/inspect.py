@@ -3,7 +3,8 @@
 Per topic: message type, count, median rate (Hz), duration (s) and gaps (steps longer than
 2.5 median steps, with the longest). Bag times are receive times (no deserialisation, so
 any message type works); ULog times are each message's ``timestamp``, read after the
-pre-scan of :mod:`impc.ingest.ulog_scan` (damaged messages left out).
+pre-scan of :mod:`impc.ingest.ulog_scan` (damaged messages left out). A damaged ROS 1 or
+MCAP bag is summarised by the part salvage keeps (:mod:`impc.ingest.bag_salvage`).
 """
 
 from __future__ import annotations
@@ -17,7 +18,8 @@ from rosbags.highlevel import AnyReader
 
 from impc.arrays import I64
 from impc.errors import LogError
-from impc.ingest.bag_check import check_bag
+from impc.ingest.bag_check import DamagedBagError, check_bag
+from impc.ingest.bag_repair import can_salvage, salvaged
 from impc.ingest.kind import detect_kind
 from impc.ingest.quality import assess
 from impc.ingest.sources import QualityConfig
@@ -45,6 +47,8 @@ class LogSummary:
     kind: str
     duration_s: float
     topics: tuple[TopicSummary, ...]
+    regions_dropped: int = 0
+    """A damaged bag: regions salvage dropped (the topics are of what it kept)."""
 
 
 def _summary(topic: str, msgtype: str, t_ns: I64) -> TopicSummary:
@@ -74,10 +78,25 @@ def _ulog(path: Path) -> list[tuple[str, str, I64]]:
     ]
 
 
-def _bag(path: Path) -> list[tuple[str, str, I64]]:
-    check_bag(path)
+def _bag(path: Path) -> tuple[list[tuple[str, str, I64]], int]:
+    """Rows of the bag, or of its salvaged part (:mod:`impc.ingest.bag_salvage`) if it is
+    damaged, and the number of regions salvage dropped."""
     try:
-        with AnyReader([path]) as reader:
+        check_bag(path)
+        return _bag_rows(path, path), 0
+    except DamagedBagError as exc:
+        if not can_salvage(path):
+            raise
+        first = exc
+    with salvaged(path) as (fixed, found):
+        if not found.regions and "framing:" not in str(first):
+            raise first
+        return _bag_rows(fixed, path), max(1, len(found.regions))
+
+
+def _bag_rows(bag: Path, path: Path) -> list[tuple[str, str, I64]]:
+    try:
+        with AnyReader([bag]) as reader:
             times: dict[int, list[int]] = {c.id: [] for c in reader.connections}
             for conn, t, _ in reader.messages():
                 times[conn.id].append(t)
@@ -86,7 +105,7 @@ def _bag(path: Path) -> list[tuple[str, str, I64]]:
                 for c in reader.connections
             ]
     except Exception as exc:  # third-party reader over untrusted bytes
-        raise LogError(f"not a readable bag ({type(exc).__name__}: {exc})", path) from None
+        raise DamagedBagError(f"not a readable bag ({type(exc).__name__}: {exc})", path) from None
 
 
 def inspect_log(path: Path) -> LogSummary:
@@ -99,19 +118,25 @@ def inspect_log(path: Path) -> LogSummary:
     kind = detect_kind(path)
     if kind is None:
         raise LogError("unrecognised log format (not ULog, ROS 1 bag, MCAP or .db3)", path)
-    rows = _ulog(path) if kind == "ulog" else _bag(path)
+    rows, dropped = (_ulog(path), 0) if kind == "ulog" else _bag(path)
     stamps = [t for _, _, t in rows if len(t)]
     span = 0.0
     if stamps:
         span = (max(int(t.max()) for t in stamps) - min(int(t.min()) for t in stamps)) * 1e-9
     topics = tuple(sorted((_summary(*r) for r in rows if len(r[2])), key=lambda s: s.topic))
-    return LogSummary(path=path, kind=kind, duration_s=round(span, 3), topics=topics)
+    return LogSummary(
+        path=path, kind=kind, duration_s=round(span, 3), topics=topics, regions_dropped=dropped
+    )
 
 
 def render_summary(summary: LogSummary) -> Table:
     """The summary as a rich table (one row per topic)."""
+    note = (
+        f", damaged: {summary.regions_dropped} regions dropped" if summary.regions_dropped else ""
+    )
     table = Table(
-        title=f"{summary.path} ({summary.kind}, {summary.duration_s:.3f} s)", title_justify="left"
+        title=f"{summary.path} ({summary.kind}, {summary.duration_s:.3f} s{note})",
+        title_justify="left",
     )
     for name, justify in (
         ("topic", "left"),

@@ -65,6 +65,8 @@ class SourceRecord:
     """What the adapter dropped from a damaged source, YAML-able: ``kind``, what it names
     (``msg_id``, ``message``), ``count``, ``bytes``, and ``from_ns`` / ``to_ns`` where known
     (see :func:`impc.ingest.ulog_scan.summarise`). Empty for a sound source."""
+    damage_kept: dict[str, int] = field(default_factory=dict)
+    """Source topic -> messages kept, for a salvaged bag (:mod:`impc.ingest.bag_salvage`)."""
 
 
 def file_sha256(path: Path) -> str:

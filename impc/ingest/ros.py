@@ -37,7 +37,8 @@ from rosbags.typesys import Stores, get_typestore
 
 from impc.arrays import F64, I64
 from impc.errors import LogError
-from impc.ingest.bag_check import check_bag
+from impc.ingest.bag_check import DamagedBagError, check_bag
+from impc.ingest.bag_repair import can_salvage, salvaged
 from impc.ingest.record import Series, SourceRecord, check_finite
 from impc.io import schema
 from impc.io.flight import ImuSeries, PoseSeries, StateSeries, WrenchSeries
@@ -148,8 +149,13 @@ def read_ros(
     topic_fields: dict[str, str] | None,
     stamp: StampSource = "header",
     odom_twist_frame: TwistFrame = "child",
+    strict: bool = False,
 ) -> SourceRecord:
     """Read a ROS 1 ``.bag`` or a ROS 2 bag (``.db3``, ``.mcap``, folder) into a record.
+
+    A ROS 1 or MCAP bag that fails the framing check, or that rosbags cannot read, is
+    salvaged unless ``strict`` (:mod:`impc.ingest.bag_salvage`): the records that validate
+    are read and what was dropped goes to ``rec.damage`` (and ``rec.damage_kept``).
 
     Args:
         path: The bag file or rosbag2 folder.
@@ -157,23 +163,61 @@ def read_ros(
             ``sensor_msgs/Imu`` topic -> ``imu``.
         stamp: Sample time from ``header.stamp`` or the bag's receive time (ns).
         odom_twist_frame: Frame of Odometry ``twist.linear`` in the source (see module doc).
+        strict: Refuse a damaged bag instead of keeping what validates.
 
     Returns:
         The record, series in the bag's message order.
 
     Raises:
-        LogError: Unreadable bag, missing or unsupported topic, no IMU, zero header stamps,
-            non-finite samples.
+        LogError: Unreadable bag (or damaged and ``strict``), missing or unsupported topic,
+            no IMU (also after salvage), zero header stamps, non-finite samples.
     """
-    store = get_typestore(Stores.ROS2_HUMBLE)
-    check_bag(path)
+    args = (topic_fields, stamp, odom_twist_frame)
     try:
-        with AnyReader([path], default_typestore=store) as reader:
-            return _read_open(reader, path, topic_fields, stamp, odom_twist_frame)
+        check_bag(path)
+        return _read_bag(path, path, *args)
+    except DamagedBagError as exc:
+        if strict or not can_salvage(path):
+            raise
+        first, framing = exc, "framing:" in str(exc)
+    with salvaged(path) as (fixed, found):
+        if not found.regions and not framing:
+            raise first  # nothing the walk could drop: the damage is elsewhere
+        if not found.regions:  # e.g. an index or summary that is missing or points nowhere
+            why = str(first).removeprefix(f"{first.path}: ")
+            found.drop(0, 0, f"index or summary unusable ({why})", True)
+        try:
+            rec = _read_bag(fixed, path, *args)
+        except LogError as err:
+            why = str(err).removeprefix(f"{path}: ")
+            raise LogError(
+                f"damaged bag: {len(found.regions)} regions dropped, first: "
+                f"{found.regions[0].kind} at byte {found.regions[0].start}; "
+                f"what is left cannot be used: {why}",
+                path,
+            ) from None
+    rec.damage = found.report()
+    rec.damage_kept = found.kept_counts()
+    return rec
+
+
+def _read_bag(
+    bag: Path,
+    path: Path,
+    topic_fields: dict[str, str] | None,
+    stamp: StampSource,
+    twist: TwistFrame,
+) -> SourceRecord:
+    """Read ``bag`` with rosbags; errors name ``path`` (the source, when ``bag`` is repaired)."""
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    try:
+        with AnyReader([bag], default_typestore=store) as reader:
+            return _read_open(reader, path, topic_fields, stamp, twist)
     except LogError:
         raise
     except Exception as exc:  # third-party reader and deserialiser over untrusted bytes
-        raise LogError(f"not a readable bag ({type(exc).__name__}: {exc})", path) from None
+        msg = f"not a readable bag ({type(exc).__name__}: {exc})"
+        raise DamagedBagError(msg, path) from None
 
 
 def _read_open(

@@ -87,14 +87,43 @@ def _odom_msg(ts: Any, i: int, v: dict[str, Any]) -> Any:
     )
 
 
+def _rechunk(mcap_file: Path, chunk_bytes: int) -> None:
+    """Rewrite an MCAP file with chunks of about ``chunk_bytes`` (same records otherwise)."""
+    from mcap.reader import make_reader
+    from mcap.writer import CompressionType, Writer
+
+    with mcap_file.open("rb") as fh:
+        reader = make_reader(fh)
+        summary = reader.get_summary()
+        assert summary is not None
+        items = list(reader.iter_messages(log_time_order=False))
+    with mcap_file.open("wb") as fh:
+        w = Writer(fh, chunk_size=chunk_bytes, compression=CompressionType.NONE)
+        w.start(profile="ros2", library="test")
+        sids = {
+            s.id: w.register_schema(s.name, s.encoding, s.data) for s in summary.schemas.values()
+        }
+        cids = {
+            c.id: w.register_channel(c.topic, c.message_encoding, sids[c.schema_id], c.metadata)
+            for c in summary.channels.values()
+        }
+        for _, channel, m in items:
+            w.add_message(cids[channel.id], m.log_time, m.data, m.publish_time, m.sequence)
+        w.finish()
+
+
 BagFactory = Callable[..., Path]
 
 
 @pytest.fixture
 def make_bag(tmp_path: Path) -> BagFactory:
-    """``make_bag(kind, imu_topic="/imu/data", odom=True, nan_at=None, imu=True) -> path``.
+    """``make_bag(kind, imu_topic="/imu/data", odom=True, nan_at=None, imu=True, n=N,
+    chunk_bytes=None, bz2=False) -> path``.
 
-    ``kind``: ``ros1`` (.bag), ``sqlite3`` or ``mcap`` (rosbag2 folders).
+    ``kind``: ``ros1`` (.bag), ``sqlite3`` or ``mcap`` (rosbag2 folders). ``n`` IMU samples
+    (200 Hz) and ``n // 4`` odometry samples (50 Hz). ``chunk_bytes``: chunks of about that
+    many uncompressed bytes (ROS 1: the writer's threshold; MCAP: the file rewritten by
+    ``mcap``'s writer, uncompressed, with CRCs); ``bz2``: ROS 1 chunks bz2-compressed.
     """
 
     def make(
@@ -103,12 +132,19 @@ def make_bag(tmp_path: Path) -> BagFactory:
         odom: bool = True,
         nan_at: int | None = None,
         imu: bool = True,
+        n: int = N,
+        chunk_bytes: int | None = None,
+        bz2: bool = False,
     ) -> Path:
-        iv, ov = imu_values(), odom_values()
+        iv, ov = imu_values(n), odom_values(n // 4)
         if kind == "ros1":
             ts = get_typestore(Stores.ROS1_NOETIC)
             path = tmp_path / "synthetic.bag"
             writer: Any = Writer1(path)
+            if chunk_bytes is not None:
+                writer.chunk_threshold = chunk_bytes
+            if bz2:
+                writer.set_compression(Writer1.CompressionFormat.BZ2)
             ser = ts.serialize_ros1
         else:
             ts = get_typestore(Stores.ROS2_HUMBLE)
@@ -120,7 +156,7 @@ def make_bag(tmp_path: Path) -> BagFactory:
             msgs: list[tuple[int, Any, Any]] = []
             if imu:
                 c = writer.add_connection(imu_topic, schema.MSG_IMU, typestore=ts)
-                msgs += [(int(iv["t"][i]), c, _imu_msg(ts, i, iv, nan_at)) for i in range(N)]
+                msgs += [(int(iv["t"][i]), c, _imu_msg(ts, i, iv, nan_at)) for i in range(n)]
             else:  # an Imu-less bag: only a wrench topic
                 c = writer.add_connection("/wrench", schema.MSG_WRENCH_STAMPED, typestore=ts)
             if odom:
@@ -128,6 +164,8 @@ def make_bag(tmp_path: Path) -> BagFactory:
                 msgs += [(int(ov["t"][i]), c, _odom_msg(ts, i, ov)) for i in range(len(ov["t"]))]
             for t, conn, msg in sorted(msgs, key=lambda m: m[0]):
                 writer.write(conn, t, ser(msg, conn.msgtype))
+        if kind == "mcap" and chunk_bytes is not None:
+            _rechunk(next(path.glob("*.mcap")), chunk_bytes)
         return path
 
     return make
