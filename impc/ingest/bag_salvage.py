@@ -40,6 +40,8 @@ class Region:
     """Messages kept when it was dropped (its neighbours in file order)."""
     lost: dict[int, list[int]] = field(default_factory=dict)
     """Connection id -> times (ns) of the lost messages, from index records."""
+    indexed: bool = False
+    """Index records described it: ``lost`` is exact (empty: every message was recovered)."""
     chunk_times: tuple[int, int] | None = None
     chunk_counts: dict[int, int] | None = None
 
@@ -64,12 +66,17 @@ class ChunkState:
     """Regions dropped inside a kept chunk, as ``[lo, hi)`` offsets in its records."""
     kept: set[int] = field(default_factory=set)
     """Offsets (in the chunk's records) of the messages kept."""
+    base: int | None = None
+    """File offset of the records of a dropped, uncompressed chunk, where its header said:
+    messages that resynchronisation kept from inside it are recorded in ``kept``."""
 
     def lose(self, conn: int, t_ns: int, offset: int) -> None:
         """An index entry: if its message was not kept, add it to the region it lay in."""
-        reg = self.region
-        if reg is None and offset not in self.kept:
-            reg = next((r for lo, hi, r in self.inner if lo <= offset < hi), None)
+        if self.region is not None:
+            self.region.indexed = True
+        if offset in self.kept:
+            return
+        reg = self.region or next((r for lo, hi, r in self.inner if lo <= offset < hi), None)
         if reg is not None:
             reg.lost.setdefault(conn, []).append(t_ns)
 
@@ -106,7 +113,7 @@ class Salvage:
         name = self.topics.get
         lost: dict[str, int] | None = None
         times: list[int] = []
-        if r.lost:
+        if r.lost or r.indexed:
             lost = {}
             for conn, ts in r.lost.items():
                 topic = name(conn, f"connection {conn}")

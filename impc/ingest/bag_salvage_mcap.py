@@ -170,17 +170,26 @@ class _Walk:
                 nxt = resync(self.buf, pos + 1, self.end, _TOP)
                 kind = rec if nxt is not None else f"truncated ({rec})"
                 reg = self.s.drop(pos, self.end if nxt is None else nxt, kind, nxt is not None)
-                self.state = ChunkState(region=reg)
+                self.state = ChunkState(region=reg, base=self._records_at(pos))
                 pos = self.end if nxt is None else nxt
                 continue
             op, nxt_pos, body = rec
             if op == 0x06:
                 self.chunk(pos, nxt_pos, body)
-            else:
-                self.take(op, body, None)
+            else:  # a message resync kept from inside a dropped chunk: note its offset
+                base = self.state.base
+                self.take(op, body, None if base is None or op != 0x05 else pos - base)
             pos = nxt_pos
         self._orphans()
         return self.m
+
+    def _records_at(self, pos: int) -> int | None:
+        """Where an uncompressed chunk's records start, if ``pos`` is one's header."""
+        fixed = pos + 9 + 28  # opcode, length; start, end, size, crc
+        if pos + 9 > self.end or self.buf[pos] != 0x06 or fixed + 4 > self.end:
+            return None
+        clen = struct.unpack_from("<I", self.buf, fixed)[0]
+        return fixed + 4 + 8 if clen == 0 else None
 
     def _orphans(self) -> None:
         ok = {

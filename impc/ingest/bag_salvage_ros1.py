@@ -44,6 +44,7 @@ _NEEDS: dict[int, dict[str, int]] = {  # op -> field -> width (0: any)
     7: {"conn": 4, "topic": 0},
 }
 Record = tuple[int, dict[str, bytes], int, int]  # op, fields, data start, data length
+_CUT = "cut off"  # a record whose header validates and whose data runs past the end
 
 
 def fields_exact(buf: Buf, at: int, n: int) -> dict[str, bytes] | None:
@@ -83,8 +84,15 @@ def record_at(buf: Buf, pos: int, end: int, ops: frozenset[int]) -> Record | str
         return "record header lacks fields"
     dlen = _U32.unpack_from(buf, pos + 4 + hlen)[0]
     if pos + 8 + hlen + dlen > end:
-        return "cut off" if op[0] == 5 else "record data runs past the end"
+        return _CUT
     return op[0], f, pos + 8 + hlen, dlen
+
+
+def _kind(why: str, resumed: bool, what: str) -> str:
+    """The phrase for a record that did not validate, once resync has found (or not) more."""
+    if why != _CUT:
+        return why
+    return f"{what} data length runs past the end" if resumed else "truncated (last record cut off)"
 
 
 def _chained(buf: Buf, rec: Record, end: int, ops: frozenset[int]) -> bool:
@@ -170,7 +178,8 @@ class _Walk:
                 nxt = resync(raw, p + 1, n, _IN_CHUNK)
                 hi = n if nxt is None else nxt
                 at = (ds + p, ds + hi) if comp == b"none" else (pos, ds + dl)
-                kind = f"{rec} inside a chunk" + ("" if comp == b"none" else f" ({p}-{hi})")
+                kind = _kind(rec, nxt is not None, "record's") + " inside a chunk"
+                kind += "" if comp == b"none" else f" ({p}-{hi})"
                 reg = self.s.drop(*at, kind, True)
                 self.state.inner.append((p, hi, reg))
                 p = hi
@@ -216,6 +225,8 @@ class _Walk:
                 ok = True
                 if op == 2:
                     self.s.messages.append(Kept(_u32(f["conn"]), _time(f["time"]), data))
+                    if self.state.base is not None:  # from inside a dropped chunk
+                        self.state.kept.add(pos - self.state.base)
                 elif op == 4:
                     ok = self.index(f, data)
                 elif op == 6:
@@ -227,14 +238,33 @@ class _Walk:
                     continue
                 rec = "index or connection record does not parse"
             nxt = resync(buf, pos + 1, self.size, _TOP)
-            kind = "truncated (last record cut off)" if nxt is None and rec == "cut off" else rec
-            if kind == "cut off":
-                kind = "chunk's data length runs past the end of the file"
+            what = "chunk's" if self._is_chunk(pos) else "record's"
+            kind = _kind(rec, nxt is not None, what)
+            if nxt is not None and rec == _CUT:
+                kind += " of the file"
             reg = self.s.drop(pos, self.size if nxt is None else nxt, kind, nxt is not None)
-            self.state = ChunkState(region=reg)  # index records after it describe it
+            self.state = ChunkState(region=reg, base=self._records_at(pos))
             pos = self.size if nxt is None else nxt
         self._finish()
         return self.s
+
+    def _header(self, pos: int) -> dict[str, bytes] | None:
+        if pos + 8 > self.size:
+            return None
+        hlen = _U32.unpack_from(self.buf, pos)[0]
+        if not 8 <= hlen <= _MAX_HEADER or pos + 8 + hlen > self.size:
+            return None
+        return fields_exact(self.buf, pos + 4, hlen)
+
+    def _is_chunk(self, pos: int) -> bool:
+        return (self._header(pos) or {}).get("op") == b"\x05"
+
+    def _records_at(self, pos: int) -> int | None:
+        """Where an uncompressed chunk's records start, if ``pos`` is one's header."""
+        f = self._header(pos)
+        if f is None or f.get("op") != b"\x05" or f.get("compression") != b"none":
+            return None
+        return pos + 8 + _U32.unpack_from(self.buf, pos)[0]
 
     def _finish(self) -> None:
         for r in self.s.regions:

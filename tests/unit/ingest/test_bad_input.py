@@ -8,9 +8,11 @@ from pathlib import Path
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from rosbags.rosbag1 import Reader as Reader1
 from typer.testing import CliRunner
 
 from impc.cli import app
+from impc.io.reader import read_flight
 
 from .conftest import BagFactory
 
@@ -36,10 +38,35 @@ def test_wrong_kind(make_bag: BagFactory, tmp_path: Path) -> None:
 
 
 def test_truncated_bag(make_bag: BagFactory, tmp_path: Path) -> None:
+    """--strict refuses a cut bag; without it, the whole message records before the cut are
+    kept (salvage resynchronises on the records inside the cut, uncompressed chunk)."""
     bag, out = make_bag("ros1"), tmp_path / "out"
     cut = tmp_path / "cut.bag"
-    cut.write_bytes(bag.read_bytes()[: bag.stat().st_size // 2])
-    _fails(["ingest", str(cut), "--kind", "ros1", "--out", str(out)], "not a readable bag", out)
+    at = bag.stat().st_size // 2
+    cut.write_bytes(bag.read_bytes()[:at])
+    args = ["ingest", str(cut), "--kind", "ros1", "--out", str(out)]
+    _fails([*args, "--strict"], "not a readable bag (framing: record data at byte", out)
+    with Reader1(bag) as r:  # message records and where each ends, from rosbags' index
+        ((pos, chunk),) = r.chunks.items()
+        offs = sorted((e.offset, c) for c, es in r.indexes.items() for e in es)
+        ends = [o for o, _ in offs[1:]] + [chunk.datasize]
+        imu = next(c.id for c in r.connections if c.topic == "/imu/data")
+        whole = [c for (_, c), end in zip(offs, ends, strict=True) if chunk.datapos + end <= at]
+    assert runner.invoke(app, args).exit_code == 0
+    flight = read_flight(out)
+    assert len(flight.imu.t_ns) == whole.count(imu) == 17
+    rep = flight.metadata["quality"]["source_damage"]
+    assert rep["messages_kept"] == {"/imu/data": 17, "/odom": len(whole) - 17}
+    first, last = rep["dropped"]
+    assert (first["kind"], first["first_offset"]) == (
+        "chunk's data length runs past the end of the file",
+        pos,
+    )
+    assert (last["kind"], last["end_offset"], last["after"]) == (
+        "truncated (last record cut off)",
+        at,
+        "end of file",
+    )
 
 
 def test_no_imu_topic(make_bag: BagFactory, tmp_path: Path) -> None:

@@ -13,6 +13,7 @@ from impc.errors import ConfigError, LogError
 from impc.ingest.bag_check import check_bag
 from impc.ingest.quality import assess
 from impc.ingest.sources import QualityConfig
+from impc.io.reader import read_flight
 from impc.stages.ingest import ingest_file
 
 from .conftest import BagFactory
@@ -36,8 +37,15 @@ def test_ros1_length_past_the_end(make_bag: BagFactory, tmp_path: Path) -> None:
     bad = tmp_path / "bad.bag"
     bad.write_bytes(bytes(raw))
     with pytest.raises(LogError, match=r"not a readable bag \(framing: record data at byte"):
-        ingest_file(bad, "ros1", tmp_path / "out")
+        ingest_file(bad, "ros1", tmp_path / "out", strict=True)
     assert not (tmp_path / "out").exists()
+    # Salvage resynchronises on the (uncompressed) chunk's own records: nothing is lost.
+    flight = read_flight(ingest_file(bad, "ros1", tmp_path / "out"))
+    assert len(flight.imu.t_ns) == 40
+    (entry,) = flight.metadata["quality"]["source_damage"]["dropped"]
+    assert entry["kind"] == "chunk's data length runs past the end of the file"
+    assert entry["messages_lost"] == {}
+    assert entry["time_range_from"] == "index records"
 
 
 def test_mcap_length_past_the_end(make_bag: BagFactory, tmp_path: Path) -> None:
@@ -48,7 +56,11 @@ def test_mcap_length_past_the_end(make_bag: BagFactory, tmp_path: Path) -> None:
     struct.pack_into("<Q", raw, 8 + 1, 1 << 48)  # the header record's length
     mcap.write_bytes(bytes(raw))
     with pytest.raises(LogError, match="states 281474976710656 bytes, past the end"):
-        ingest_file(folder, "ros2", tmp_path / "out")
+        ingest_file(folder, "ros2", tmp_path / "out", strict=True)
+    flight = read_flight(ingest_file(folder, "ros2", tmp_path / "out"))
+    assert len(flight.imu.t_ns) == 40  # only the header record is dropped
+    (entry,) = flight.metadata["quality"]["source_damage"]["dropped"]
+    assert (entry["first_offset"], entry["kind"]) == (8, "record runs past the end")
 
 
 @pytest.mark.parametrize(
