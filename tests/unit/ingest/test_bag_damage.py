@@ -302,3 +302,41 @@ def test_mcap_truncated_mid_chunk_without_summary(
         f"{victim}: not a readable bag (framing: record at byte {at} states {length} bytes, "
         "past the end of the file)"
     )
+
+
+def test_real_ros1_bag_with_a_zeroed_block(samples_dir: Path, tmp_path: Path) -> None:
+    """The sample Husky bag (bz2 chunks), 4 KiB zeroed in the middle of its middle chunk."""
+    src = samples_dir / "ros1_husky_imu.bag"
+    topics = {"/imu/data": "/imu", "/husky_velocity_controller/odom": "/estimate"}
+    chunks = _ros1_chunks(src)
+    k = len(chunks) // 2
+    (at, lost), (nxt, _) = chunks[k], chunks[k + 1]
+    raw = bytearray(src.read_bytes())
+    mid = (at + nxt) // 2
+    raw[mid : mid + 4096] = bytes(4096)
+    bad = tmp_path / "zeroed.bag"
+    bad.write_bytes(bytes(raw))
+    good = read_flight(ingest_file(src, "ros1", tmp_path / "good", topics))
+    flight = read_flight(ingest_file(bad, "ros1", tmp_path / "bad", topics))
+    assert len(good.imu.t_ns) - len(flight.imu.t_ns) == len(lost["/imu/data"]) == 1244
+    # Index times are receive times, the flight's are header stamps: the lost messages are
+    # one run of samples, the rest identical.
+    j = int(np.flatnonzero(good.imu.t_ns[: len(flight.imu.t_ns)] != flight.imu.t_ns)[0])
+    keep = np.r_[0:j, j + 1244 : len(good.imu.t_ns)]
+    for f in ("t_ns", "gyro_rad_s", "accel_m_s2"):
+        np.testing.assert_array_equal(getattr(flight.imu, f), getattr(good.imu, f)[keep])
+    rep = _report(flight)
+    (entry,) = rep["dropped"]
+    assert entry["kind"] == "chunk does not decompress (bz2)"
+    assert (entry["first_offset"], entry["bytes"]) == (at, 126979)
+    _check_lost(entry, lost, good.metadata["ingest"]["t0_ns"])
+    assert entry["messages_lost"] == {
+        "/fix": 104,
+        "/husky_velocity_controller/odom": 414,
+        "/imu/data": 1244,
+    }
+    assert rep["messages_kept"] == {
+        "/fix": 885,
+        "/husky_velocity_controller/odom": 3538,
+        "/imu/data": 10621,
+    }
