@@ -235,7 +235,7 @@ def write_mcap(ms: McapSalvage, dst: Path) -> None:
         for m in ms.salvage.messages:
             publish, seq = m.extra
             w.add_message(channel_ids[m.conn], m.t_ns, m.data, publish, seq)
-        w.finish()
+        w.finish()  # type: ignore[no-untyped-call]
 
 
 __all__ = ["McapSalvage", "record_at", "resync", "salvage_mcap", "write_mcap"]

@@ -264,7 +264,7 @@ class _Walk:
         f = self._header(pos)
         if f is None or f.get("op") != b"\x05" or f.get("compression") != b"none":
             return None
-        return pos + 8 + _U32.unpack_from(self.buf, pos)[0]
+        return pos + 8 + int(_U32.unpack_from(self.buf, pos)[0])
 
     def _finish(self) -> None:
         for r in self.s.regions:
