@@ -113,13 +113,13 @@ class Salvage:
         name = self.topics.get
         lost: dict[str, int] | None = None
         times: list[int] = []
-        if r.lost or r.indexed:
+        if r.lost or r.indexed or r.end == r.start:  # a zero-byte region: a note, no loss
             lost = {}
             for conn, ts in r.lost.items():
                 topic = name(conn, f"connection {conn}")
                 lost[topic] = lost.get(topic, 0) + len(ts)
                 times += ts
-            source = "index records"
+            source = "index records" if r.lost or r.indexed else "nothing dropped"
         elif r.chunk_counts is not None and r.chunk_times is not None:
             lost = {}
             for conn, n in r.chunk_counts.items():
@@ -130,17 +130,16 @@ class Salvage:
         elif r.chunk_times is not None:
             times = list(r.chunk_times)
             source = "chunk header"
-        else:
-            near = self.messages[max(0, r.kept_before - 1) : r.kept_before + 1]
-            before = self.messages[r.kept_before - 1].t_ns if r.kept_before else None
-            after = near[-1].t_ns if r.kept_before < len(self.messages) else None
-            source = "kept messages before and after"
-            times = [t for t in (before, after) if t is not None]
-            if before is None or after is None:  # an end of the bag: open-ended
-                return self._base(r, lost, source) | {
-                    "from_ns": before,
-                    "to_ns": after,
-                }
+        else:  # the kept neighbours in file order; an end of the bag leaves that side open
+            i = min(r.kept_before, len(self.messages))
+            before = self.messages[i - 1].t_ns if i > 0 else None
+            after = self.messages[i].t_ns if i < len(self.messages) else None
+            if before is not None and after is not None and after < before:
+                before, after = after, before  # topics interleave out of time order
+            return self._base(r, None, "kept messages before and after") | {
+                "from_ns": before,
+                "to_ns": after,
+            }
         return self._base(r, lost, source) | {
             "from_ns": min(times) if times else None,
             "to_ns": max(times) if times else None,

@@ -340,3 +340,33 @@ def test_real_ros1_bag_with_a_zeroed_block(samples_dir: Path, tmp_path: Path) ->
         "/husky_velocity_controller/odom": 3538,
         "/imu/data": 10621,
     }
+
+
+@pytest.mark.parametrize("kind", ["ros1", "mcap"])
+def test_recording_killed_before_the_index_keeps_every_message(
+    make_bag: BagFactory, tmp_path: Path, kind: str
+) -> None:
+    """Cut where the index (ROS 1: connections and chunk infos at ``index_pos``) or the
+    summary (MCAP: at the footer's ``summary_start``) begins: every chunk is whole."""
+    src = make_bag(kind, n=N_IMU, chunk_bytes=CHUNK_BYTES, bz2=kind == "ros1")
+    victim = src if kind == "ros1" else next(src.glob("*.mcap"))
+    raw = victim.read_bytes()
+    if kind == "ros1":
+        hlen = struct.unpack_from("<I", raw, 13)[0]
+        at = raw.index(b"index_pos=", 13, 17 + hlen) + len(b"index_pos=")
+        cut = struct.unpack_from("<Q", raw, at)[0]
+    else:
+        cut = struct.unpack_from("<Q", raw, len(raw) - 8 - 20)[0]  # footer.summary_start
+    good = _ingest(src, "ros1" if kind == "ros1" else "ros2", tmp_path / "good")
+    if kind == "ros1":
+        bad = tmp_path / "killed.bag"
+        bad.write_bytes(raw[:cut])
+    else:
+        bad = _damaged_copy(src, tmp_path, lambda d: d[:cut])
+    flight = _ingest(bad, "ros1" if kind == "ros1" else "ros2", tmp_path / "f")
+    _kept_equal(flight, good, {})
+    rep = _report(flight)
+    (entry,) = rep["dropped"]
+    assert entry["kind"].startswith("index or summary unusable (not a readable bag (framing: ")
+    assert (entry["bytes"], entry["messages_lost"], entry["from_s"]) == (0, {}, None)
+    assert rep["messages_kept"] == {"/imu/data": N_IMU, "/odom": N_IMU // 4}
