@@ -160,4 +160,25 @@ class Salvage:
         }
 
 
-__all__ = ["ChunkState", "Kept", "Region", "Salvage"]
+def undecodable_report(bad: dict[str, list[tuple[int, int]]]) -> list[dict[str, Any]]:
+    """Damage entries for messages whose framing validated but whose payload rosbags could
+    not deserialise: ``bad`` topic -> (receive time ns, bytes) of each; one entry a topic."""
+    return [
+        {
+            "kind": "message does not deserialise",
+            "count": len(items),
+            "bytes": sum(n for _, n in items),
+            "first_offset": None,
+            "end_offset": None,
+            "after": "next message",
+            "topics": [topic],
+            "messages_lost": {topic: len(items)},
+            "time_range_from": "receive times of those messages",
+            "from_ns": min(t for t, _ in items),
+            "to_ns": max(t for t, _ in items),
+        }
+        for topic, items in sorted(bad.items())
+    ]
+
+
+__all__ = ["ChunkState", "Kept", "Region", "Salvage", "undecodable_report"]

@@ -39,6 +39,7 @@ from impc.arrays import F64, I64
 from impc.errors import LogError
 from impc.ingest.bag_check import DamagedBagError, check_bag
 from impc.ingest.bag_repair import can_salvage, salvaged
+from impc.ingest.bag_salvage import undecodable_report
 from impc.ingest.record import Series, SourceRecord, check_finite
 from impc.io import schema
 from impc.io.flight import ImuSeries, PoseSeries, StateSeries, WrenchSeries
@@ -155,7 +156,9 @@ def read_ros(
 
     A ROS 1 or MCAP bag that fails the framing check, or that rosbags cannot read, is
     salvaged unless ``strict`` (:mod:`impc.ingest.bag_salvage`): the records that validate
-    are read and what was dropped goes to ``rec.damage`` (and ``rec.damage_kept``).
+    are read and what was dropped goes to ``rec.damage`` (and ``rec.damage_kept``). A message
+    whose framing validates but whose payload rosbags cannot deserialise is dropped and
+    listed the same way (any bag kind), unless ``strict``.
 
     Args:
         path: The bag file or rosbag2 folder.
@@ -172,7 +175,7 @@ def read_ros(
         LogError: Unreadable bag (or damaged and ``strict``), missing or unsupported topic,
             no IMU (also after salvage), zero header stamps, non-finite samples.
     """
-    args = (topic_fields, stamp, odom_twist_frame)
+    args = (topic_fields, stamp, odom_twist_frame, strict)
     try:
         check_bag(path)
         return _read_bag(path, path, *args)
@@ -196,8 +199,12 @@ def read_ros(
                 f"what is left cannot be used: {why}",
                 path,
             ) from None
-    rec.damage = found.report()
-    rec.damage_kept = found.kept_counts()
+    kept = found.kept_counts()
+    for d in rec.damage:  # messages the walk kept but rosbags could not deserialise
+        for topic, n in d["messages_lost"].items():
+            kept[topic] -= n
+    rec.damage = found.report() + rec.damage
+    rec.damage_kept = kept
     return rec
 
 
@@ -207,12 +214,13 @@ def _read_bag(
     topic_fields: dict[str, str] | None,
     stamp: StampSource,
     twist: TwistFrame,
+    strict: bool,
 ) -> SourceRecord:
     """Read ``bag`` with rosbags; errors name ``path`` (the source, when ``bag`` is repaired)."""
     store = get_typestore(Stores.ROS2_HUMBLE)
     try:
         with AnyReader([bag], default_typestore=store) as reader:
-            return _read_open(reader, path, topic_fields, stamp, twist)
+            return _read_open(reader, path, topic_fields, stamp, twist, strict)
     except LogError:
         raise
     except Exception as exc:  # third-party reader and deserialiser over untrusted bytes
@@ -226,6 +234,7 @@ def _read_open(
     topic_fields: dict[str, str] | None,
     stamp: StampSource,
     twist: TwistFrame,
+    strict: bool,
 ) -> SourceRecord:
     conns = {c.topic: c for c in reader.connections}
     if topic_fields is None:
@@ -243,14 +252,24 @@ def _read_open(
         raise LogError("no IMU topic in the topic map", path)
     cols = {t: _Collected() for t in topic_fields}
     wanted = [c for c in reader.connections if c.topic in topic_fields]
+    bad: dict[str, list[tuple[int, int]]] = {}  # topic -> (receive time, bytes) undecodable
     for conn, recv_ns, raw in reader.messages(connections=wanted):
-        msg: Any = reader.deserialize(raw, conn.msgtype)
+        try:
+            msg: Any = reader.deserialize(raw, conn.msgtype)
+        except Exception:  # rosbags' deserialiser over a damaged payload
+            if strict:
+                raise
+            bad.setdefault(conn.topic, []).append((recv_ns, len(raw)))
+            continue
         col = cols[conn.topic]
         st = msg.header.stamp
         col.t.append(st.sec * 1_000_000_000 + st.nanosec if stamp == "header" else recv_ns)
         col.frame_ids.add(msg.header.frame_id)
         col.rows.extend(_row(msg, conn.msgtype, topic_fields[conn.topic], col))
     rec = SourceRecord(series={}, source_topics={}, notes={"frames": "ROS REP 103, copied"})
+    if bad:
+        rec.damage = undecodable_report(bad)
+        rec.damage_kept = {t: len(c.t) for t, c in sorted(cols.items())}
     missing: dict[str, list[str]] = {}
     for topic, fld in topic_fields.items():
         col, mt = cols[topic], conns[topic].msgtype

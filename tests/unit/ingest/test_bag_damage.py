@@ -370,3 +370,39 @@ def test_recording_killed_before_the_index_keeps_every_message(
     assert entry["kind"].startswith("index or summary unusable (not a readable bag (framing: ")
     assert (entry["bytes"], entry["messages_lost"], entry["from_s"]) == (0, {}, None)
     assert rep["messages_kept"] == {"/imu/data": N_IMU, "/odom": N_IMU // 4}
+
+
+def test_message_that_does_not_deserialise_is_dropped_alone(
+    make_bag: BagFactory, tmp_path: Path
+) -> None:
+    """Framing intact, one IMU payload damaged (its frame_id length set to 2^24): that one
+    message is dropped and listed; the check and the walk have nothing to say about it."""
+    bag = make_bag("ros1")
+    with Reader1(bag) as r:
+        imu = next(c.id for c in r.connections if c.topic == "/imu/data")
+        entry17 = r.indexes[imu][17]
+        datapos = r.chunks[entry17.chunk_pos].datapos
+    raw = bytearray(bag.read_bytes())
+    rec = datapos + entry17.offset
+    hlen = struct.unpack_from("<I", raw, rec)[0]
+    payload = rec + 8 + hlen
+    struct.pack_into("<I", raw, payload + 12, 1 << 24)  # after seq and stamp
+    bad = tmp_path / "payload.bag"
+    bad.write_bytes(bytes(raw))
+    good = _ingest(bag, "ros1", tmp_path / "good")
+    flight = _ingest(bad, "ros1", tmp_path / "f")
+    _kept_equal(flight, good, {"/imu/data": {entry17.time}})
+    rep = _report(flight)
+    (entry,) = rep["dropped"]
+    t0 = good.metadata["ingest"]["t0_ns"]
+    assert (entry["kind"], entry["count"], entry["messages_lost"]) == (
+        "message does not deserialise",
+        1,
+        {"/imu/data": 1},
+    )
+    assert entry["from_s"] == entry["to_s"] == _s(entry17.time, t0) == 0.085
+    assert rep["messages_kept"] == {"/imu/data": 39, "/odom": 10}
+    with pytest.raises(LogError) as err:
+        _ingest(bad, "ros1", tmp_path / "s", strict=True)
+    assert "\n" not in str(err.value)
+    assert str(err.value).startswith(f"{bad}: not a readable bag (")
