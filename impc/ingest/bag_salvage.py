@@ -44,6 +44,9 @@ class Region:
     """Index records described it: ``lost`` is exact (empty: every message was recovered)."""
     chunk_times: tuple[int, int] | None = None
     chunk_counts: dict[int, int] | None = None
+    size: int | None = None
+    """Bytes dropped where they are not ``end - start``: uncompressed bytes dropped inside a
+    compressed chunk (``start``, ``end``: that chunk's record)."""
 
 
 @dataclass
@@ -150,7 +153,7 @@ class Salvage:
         return {
             "kind": r.kind,
             "count": 1,
-            "bytes": r.end - r.start,
+            "bytes": r.end - r.start if r.size is None else r.size,
             "first_offset": r.start,
             "end_offset": r.end,
             "after": "resynchronised at the next valid record" if r.resumed else "end of file",

@@ -156,6 +156,7 @@ class _Walk:
                 nxt = resync(raw, p + 1, n, _IN_CHUNK)
                 hi = n if nxt is None else nxt
                 reg = self.s.drop(pos, end, f"{rec} inside a chunk ({p}-{hi})", True)
+                reg.size = hi - p
                 self.state.inner.append((p, hi, reg))
                 p = hi
                 continue

@@ -181,6 +181,7 @@ class _Walk:
                 kind = _kind(rec, nxt is not None, "record's") + " inside a chunk"
                 kind += "" if comp == b"none" else f" ({p}-{hi})"
                 reg = self.s.drop(*at, kind, True)
+                reg.size = hi - p
                 self.state.inner.append((p, hi, reg))
                 p = hi
                 continue

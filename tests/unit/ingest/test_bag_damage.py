@@ -406,3 +406,36 @@ def test_message_that_does_not_deserialise_is_dropped_alone(
         _ingest(bad, "ros1", tmp_path / "s", strict=True)
     assert "\n" not in str(err.value)
     assert str(err.value).startswith(f"{bad}: not a readable bag (")
+
+
+def test_mcap_zeroed_record_header_inside_a_chunk_without_crc(
+    make_bag: BagFactory, tmp_path: Path
+) -> None:
+    """rosbags' own MCAP writer leaves the chunk CRC zero: a zeroed record header inside the
+    chunk is caught by the record walk inside it, which resynchronises on the next record."""
+    folder = make_bag("mcap")  # 40 IMU + 10 odometry messages in one chunk
+    ((at, _),) = _mcap_chunks(next(folder.glob("*.mcap")))
+    raw = next(folder.glob("*.mcap")).read_bytes()
+    assert struct.unpack_from("<I", raw, at + 9 + 24)[0] == 0  # uncompressed_crc
+    start = at + 9 + 28 + 4 + 8  # the chunk's records (compression "": no name bytes)
+    pos, records = start, []
+    while len(records) < 20:  # (offset in the records, opcode, total size)
+        op, length = struct.unpack_from("<BQ", raw, pos)
+        records.append((pos - start, op, 9 + length))
+        pos += 9 + length
+    off, op, size = records[15]
+    assert op == 0x05
+    cut = start + off
+    bad = _damaged_copy(folder, tmp_path, lambda d: d[:cut] + bytes(9) + d[cut + 9 :])
+    flight = _ingest(bad, "ros2", tmp_path / "f")
+    rep = _report(flight)
+    (entry,) = rep["dropped"]
+    assert entry["kind"] == f"unknown record type inside a chunk ({off}-{off + size})"
+    assert (entry["bytes"], entry["first_offset"]) == (size, at)
+    assert entry["time_range_from"] == "index records"
+    ((topic, n),) = entry["messages_lost"].items()
+    assert n == 1
+    kept = {"/imu/data": 40, "/odom": 10}
+    kept[topic] -= 1
+    assert rep["messages_kept"] == kept
+    assert len(flight.imu.t_ns) == kept["/imu/data"]
