@@ -37,7 +37,9 @@ from rosbags.typesys import Stores, get_typestore
 
 from impc.arrays import F64, I64
 from impc.errors import LogError
-from impc.ingest.bag_check import check_bag
+from impc.ingest.bag_check import DamagedBagError, check_bag
+from impc.ingest.bag_repair import can_salvage, salvaged
+from impc.ingest.bag_salvage import undecodable_report
 from impc.ingest.record import Series, SourceRecord, check_finite
 from impc.io import schema
 from impc.io.flight import ImuSeries, PoseSeries, StateSeries, WrenchSeries
@@ -148,8 +150,15 @@ def read_ros(
     topic_fields: dict[str, str] | None,
     stamp: StampSource = "header",
     odom_twist_frame: TwistFrame = "child",
+    strict: bool = False,
 ) -> SourceRecord:
     """Read a ROS 1 ``.bag`` or a ROS 2 bag (``.db3``, ``.mcap``, folder) into a record.
+
+    A ROS 1 or MCAP bag that fails the framing check, or that rosbags cannot read, is
+    salvaged unless ``strict`` (:mod:`impc.ingest.bag_salvage`): the records that validate
+    are read and what was dropped goes to ``rec.damage`` (and ``rec.damage_kept``). A message
+    whose framing validates but whose payload rosbags cannot deserialise is dropped and
+    listed the same way (any bag kind), unless ``strict``.
 
     Args:
         path: The bag file or rosbag2 folder.
@@ -157,23 +166,66 @@ def read_ros(
             ``sensor_msgs/Imu`` topic -> ``imu``.
         stamp: Sample time from ``header.stamp`` or the bag's receive time (ns).
         odom_twist_frame: Frame of Odometry ``twist.linear`` in the source (see module doc).
+        strict: Refuse a damaged bag instead of keeping what validates.
 
     Returns:
         The record, series in the bag's message order.
 
     Raises:
-        LogError: Unreadable bag, missing or unsupported topic, no IMU, zero header stamps,
-            non-finite samples.
+        LogError: Unreadable bag (or damaged and ``strict``), missing or unsupported topic,
+            no IMU (also after salvage), zero header stamps, non-finite samples.
     """
-    store = get_typestore(Stores.ROS2_HUMBLE)
-    check_bag(path)
+    args = (topic_fields, stamp, odom_twist_frame, strict)
     try:
-        with AnyReader([path], default_typestore=store) as reader:
-            return _read_open(reader, path, topic_fields, stamp, odom_twist_frame)
+        check_bag(path)
+        return _read_bag(path, path, *args)
+    except DamagedBagError as exc:
+        if strict or not can_salvage(path):
+            raise
+        first, framing = exc, "framing:" in str(exc)
+    with salvaged(path) as (fixed, found):
+        if not found.regions and not framing:
+            raise first  # nothing the walk could drop: the damage is elsewhere
+        if not found.regions:  # e.g. an index or summary that is missing or points nowhere
+            why = str(first).removeprefix(f"{first.path}: ")
+            found.drop(0, 0, f"index or summary unusable ({why})", True)
+        try:
+            rec = _read_bag(fixed, path, *args)
+        except LogError as err:
+            why = str(err).removeprefix(f"{path}: ")
+            raise LogError(
+                f"damaged bag: {len(found.regions)} regions dropped, first: "
+                f"{found.regions[0].kind} at byte {found.regions[0].start}; "
+                f"what is left cannot be used: {why}",
+                path,
+            ) from None
+    kept = found.kept_counts()
+    for d in rec.damage:  # messages the walk kept but rosbags could not deserialise
+        for topic, n in d["messages_lost"].items():
+            kept[topic] -= n
+    rec.damage = found.report() + rec.damage
+    rec.damage_kept = kept
+    return rec
+
+
+def _read_bag(
+    bag: Path,
+    path: Path,
+    topic_fields: dict[str, str] | None,
+    stamp: StampSource,
+    twist: TwistFrame,
+    strict: bool,
+) -> SourceRecord:
+    """Read ``bag`` with rosbags; errors name ``path`` (the source, when ``bag`` is repaired)."""
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    try:
+        with AnyReader([bag], default_typestore=store) as reader:
+            return _read_open(reader, path, topic_fields, stamp, twist, strict)
     except LogError:
         raise
     except Exception as exc:  # third-party reader and deserialiser over untrusted bytes
-        raise LogError(f"not a readable bag ({type(exc).__name__}: {exc})", path) from None
+        msg = f"not a readable bag ({type(exc).__name__}: {exc})"
+        raise DamagedBagError(msg, path) from None
 
 
 def _read_open(
@@ -182,6 +234,7 @@ def _read_open(
     topic_fields: dict[str, str] | None,
     stamp: StampSource,
     twist: TwistFrame,
+    strict: bool,
 ) -> SourceRecord:
     conns = {c.topic: c for c in reader.connections}
     if topic_fields is None:
@@ -199,14 +252,24 @@ def _read_open(
         raise LogError("no IMU topic in the topic map", path)
     cols = {t: _Collected() for t in topic_fields}
     wanted = [c for c in reader.connections if c.topic in topic_fields]
+    bad: dict[str, list[tuple[int, int]]] = {}  # topic -> (receive time, bytes) undecodable
     for conn, recv_ns, raw in reader.messages(connections=wanted):
-        msg: Any = reader.deserialize(raw, conn.msgtype)
+        try:
+            msg: Any = reader.deserialize(raw, conn.msgtype)
+        except Exception:  # rosbags' deserialiser over a damaged payload
+            if strict:
+                raise
+            bad.setdefault(conn.topic, []).append((recv_ns, len(raw)))
+            continue
         col = cols[conn.topic]
         st = msg.header.stamp
         col.t.append(st.sec * 1_000_000_000 + st.nanosec if stamp == "header" else recv_ns)
         col.frame_ids.add(msg.header.frame_id)
         col.rows.extend(_row(msg, conn.msgtype, topic_fields[conn.topic], col))
     rec = SourceRecord(series={}, source_topics={}, notes={"frames": "ROS REP 103, copied"})
+    if bad:
+        rec.damage = undecodable_report(bad)
+        rec.damage_kept = {t: len(c.t) for t, c in sorted(cols.items())}
     missing: dict[str, list[str]] = {}
     for topic, fld in topic_fields.items():
         col, mt = cols[topic], conns[topic].msgtype
