@@ -57,8 +57,9 @@ train:
     seed: 0
     iterations: 400
     steps_per_batch: 0    # 0: every logged step in each batch
+    network_steps_per_batch: 4096 # the denoiser's supervision: a seeded subset (docs/TRAINING.md "Speed")
     lr_params: 0.05
-    lr_network: 0.001
+    lr_network: 0.002
     supervised_weight: 1.0
     impc_coupling: decoupled      # impc: θ on classic samples, network on supervision (+ consistency)
     consistency_weight: 0.0       # impc: dynamics-consistency on the network (0.1: 0.831 vs 0.828 held-out)

@@ -58,8 +58,12 @@ def dynamics(
     acc = acc - torch.tensor([0.0, 0.0, g_m_s2], dtype=x.dtype, device=x.device)
     Jw = (inertia_kgm2 @ w.unsqueeze(-1)).squeeze(-1)
     rhs = u[..., 1:4] - torch.linalg.cross(w, Jw)
-    w_dot = torch.linalg.solve(inertia_kgm2.expand(*rhs.shape[:-1], 3, 3), rhs.unsqueeze(-1))
-    return torch.cat((v, euler_dot, acc, w_dot.squeeze(-1)), -1)
+    if inertia_kgm2.ndim == 2:  # one inertia for every state: invert the 3x3 once
+        w_dot = rhs @ torch.linalg.inv(inertia_kgm2).mT
+    else:
+        J = inertia_kgm2.expand(*rhs.shape[:-1], 3, 3)
+        w_dot = torch.linalg.solve(J, rhs.unsqueeze(-1)).squeeze(-1)
+    return torch.cat((v, euler_dot, acc, w_dot), -1)
 
 
 def rk4_step(

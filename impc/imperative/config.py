@@ -27,6 +27,11 @@ class DenoiserConfig(StrictConfig):
     gyro_scale_rad_s: float = Field(0.01, gt=0, description="output scale of δω, rad/s")
     accel_scale_m_s2: float = Field(0.1, gt=0, description="output scale of δf, m/s²")
     covariance_head: bool = Field(False, description="also predict per-channel log-variance")
+    dtype: Literal["float32", "float64"] = Field(
+        "float32",
+        description="the network's precision; the corrected samples and their integration "
+        "stay in the IMU's float64 (float64 here buys nothing the held-out error shows)",
+    )
 
 
 Robust = Literal["l2", "squared", "huber", "cauchy"]
@@ -103,6 +108,12 @@ class TrainerConfig(StrictConfig):
     seed: int = Field(0, description="seed of the network init and of step subsampling")
     iterations: int = Field(400, ge=1, description="optimiser iterations")
     steps_per_batch: int = Field(0, ge=0, description="steps per iteration; 0: all steps")
+    network_steps_per_batch: int = Field(
+        0,
+        ge=0,
+        description="steps of the denoiser's supervision per iteration, a seeded subset of the "
+        "iteration's (0: all); the network runs on their periods only",
+    )
     lr_params: float = Field(0.05, gt=0, description="Adam step on log-mass / log-Cholesky")
     lr_network: float = Field(3e-3, gt=0, description="Adam step on the denoiser")
     supervised_weight: float = Field(1.0, ge=0, description="impc: weight of the supervision")

@@ -47,10 +47,10 @@ class ImuDenoiser(nn.Module):
 
     Args:
         config: architecture.
-        dtype: parameter dtype.
+        dtype: parameter dtype (default: ``config.dtype``).
     """
 
-    def __init__(self, config: DenoiserConfig, dtype: torch.dtype = torch.float64) -> None:
+    def __init__(self, config: DenoiserConfig, dtype: torch.dtype | None = None) -> None:
         super().__init__()
         self.config = config
         w, e, d = config.window, config.encoder_width, config.decoder_width
@@ -62,6 +62,7 @@ class ImuDenoiser(nn.Module):
         nn.init.zeros_(last.bias)
         self.cov_head = nn.Linear(e, 6) if config.covariance_head else None
         scale = [config.gyro_scale_rad_s] * 3 + [config.accel_scale_m_s2] * 3
+        dtype = getattr(torch, config.dtype) if dtype is None else dtype
         self.register_buffer("out_scale", torch.tensor(scale, dtype=dtype))
         self.to(dtype)
 
@@ -77,10 +78,16 @@ class ImuDenoiser(nn.Module):
         return win.transpose(-1, -2).reshape(*imu.shape[:-1], 6 * W)
 
     def forward(self, imu: Tensor) -> Denoised:
-        """Correct raw samples ``imu`` (..., n, 6) [gyro rad/s, accel m/s²]."""
-        h = self.encoder(self.windows(imu))
-        c = self.decoder(h) * self.out_scale
-        log_var = self.cov_head(h) if self.cov_head is not None else None
+        """Correct raw samples ``imu`` (..., n, 6) [gyro rad/s, accel m/s²].
+
+        The network runs in its own dtype; the correction is added in ``imu``'s."""
+        return self.correct(imu, self.windows(imu.to(self.out_scale.dtype)))
+
+    def correct(self, imu: Tensor, windows: Tensor) -> Denoised:
+        """Correct samples ``imu`` (..., 6) given their normalised windows (..., 6W)."""
+        h = self.encoder(windows)
+        c = (self.decoder(h) * self.out_scale).to(imu.dtype)
+        log_var = self.cov_head(h).to(imu.dtype) if self.cov_head is not None else None
         return Denoised(imu + c, c, log_var)
 
 

@@ -26,7 +26,7 @@ _PREFIX = "denoiser."
 
 
 def load_denoiser(folder: Path) -> ImuDenoiser:
-    """The denoiser saved by ``impc-pipeline train`` in ``folder`` (eval mode, float64)."""
+    """The denoiser saved by ``impc-pipeline train`` in ``folder`` (eval mode, config dtype)."""
     folder = Path(folder)
     try:
         snap = json.loads((folder / CONFIG_FILE).read_text(encoding="utf-8"))
@@ -65,9 +65,9 @@ class DenoisedStrapdown:
         seq = np.concatenate((self._history, raw), 1)  # (B, W-1+n, 6)
         with torch.inference_mode():
             # Only the n new samples' windows (the network's own windowing would build all).
-            wins = self.net.windows(torch.from_numpy(seq))[:, W - 1 :]  # (B, n, 6W)
-            corr = self.net.decoder(self.net.encoder(wins)) * self.net.out_scale
-            fixed = raw + corr.numpy()
+            seq_t = torch.from_numpy(seq).to(self.net.out_scale.dtype)
+            wins = self.net.windows(seq_t)[:, W - 1 :]  # (B, n, 6W)
+            fixed = self.net.correct(torch.from_numpy(raw), wins).imu.numpy()
         self._history = seq[:, seq.shape[1] - (W - 1) :]
         self.inner.update_block(
             np.ascontiguousarray(fixed[..., :3]), np.ascontiguousarray(fixed[..., 3:]), dt_s

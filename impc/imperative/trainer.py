@@ -23,7 +23,10 @@ r"""Offline training of the variants (DESIGN §5) from logged steps.
   bias is unobservable from one flight's IMU and control alone (it cancels the same way).
 
 Adam on every parameter, cosine learning-rate decay; each iteration uses all steps or a
-seeded random subset (``steps_per_batch``). Deterministic given ``seed``.
+seeded random subset (``steps_per_batch``), and the denoiser's supervision a seeded subset of
+those (``network_steps_per_batch``: the network, the costly part, runs on its periods only;
+the parameters' residual keeps every step, whose inertia a subset leaves 11 % off). Deterministic
+given ``seed``.
 """
 
 from __future__ import annotations
@@ -75,12 +78,25 @@ def param_errors(params: RigidBodyParams, truth: VehicleParams | None) -> dict[s
     return out
 
 
-def corrected_imu(state: TrainState, data: StepData) -> Tensor:
-    """The flights' IMU (F, n_max, 6), denoised when the variant has a denoiser."""
-    if state.denoiser is None:
+def corrected_imu(state: TrainState, data: StepData, batch: StepData | None = None) -> Tensor:
+    """The flights' IMU (F, n_max, 6), denoised when the variant has a denoiser.
+
+    With ``batch``, only the samples of ``batch``'s periods go through the network (the
+    others stay raw): for a loss that reads those periods only, the same values at the cost
+    of the batch instead of every logged sample.
+    """
+    net = state.denoiser
+    if net is None:
         return data.imu
-    out: Tensor = state.denoiser(data.imu).imu
-    return out
+    if batch is None:
+        out: Tensor = net(data.imu).imu
+        return out
+    F, n_max = data.imu.shape[:2]
+    flat = (batch.flight[:, None] * n_max + batch.sample_index).reshape(-1).unique()
+    raw = data.imu.reshape(F * n_max, 6)
+    windows = net.windows(data.imu.to(net.out_scale.dtype)).reshape(F * n_max, -1)
+    fixed = net.correct(raw[flat], windows[flat]).imu
+    return raw.index_copy(0, flat, fixed).reshape(F, n_max, 6)
 
 
 def attitude_rmse_rad(data: StepData, imu: Tensor) -> float:
@@ -118,39 +134,63 @@ def _start(
     return start_states(data, batch, x_k, imu, J, cfg.start_rate)
 
 
+def classic_targets(data: StepData) -> Tensor:
+    """``x^I_{k+1}`` (S, 12) of the raw samples from the logged estimate: the target of the
+    parameters' residual wherever the network is not in it (no gradient; fixed per dataset)."""
+    with torch.no_grad():
+        return imu_next(data, data.estimate, data.imu)
+
+
 def batch_loss(
     cfg: TrainerConfig,
     state: TrainState,
     data: StepData,
     mpc: MPC | None,
     iteration: int | None = None,
+    classic_next: Tensor | None = None,
 ) -> tuple[Tensor, StepData]:
     """The loss of one iteration on a (sub)batch of steps, and the batch.
 
     ``iteration`` (default: ``state.iteration``) switches the ``impc`` consistency term on.
+    ``classic_next``: :func:`classic_targets` of ``data`` if already computed (it does not
+    change between iterations).
     """
     S = data.n_steps
+    idx: Tensor | None = None
     if 0 < cfg.steps_per_batch < S:
         idx = torch.randperm(S, generator=state.generator)[: cfg.steps_per_batch].sort().values
         batch = data.subset(idx)
     else:
         batch = data
-    imu = corrected_imu(state, data)
+
+    def classic_target() -> Tensor:  # x^I_{k+1} of the raw samples from the logged estimate
+        if classic_next is None:
+            return classic_targets(batch)
+        return classic_next if idx is None else classic_next[idx]
+
+    net_batch = batch
+    if state.denoiser is not None and 0 < cfg.network_steps_per_batch < batch.n_steps:
+        pick = torch.randperm(batch.n_steps, generator=state.generator)
+        net_batch = batch.subset(pick[: cfg.network_steps_per_batch].sort().values)
+    it = state.iteration if iteration is None else iteration
+    consistency = cfg.consistency_weight > 0 and it >= cfg.consistency_start * cfg.iterations
+    decoupled = cfg.variant == "impc" and cfg.impc_coupling == "decoupled"
+    periods_only = cfg.variant == "imu_plus" or (decoupled and not consistency)
+    imu = corrected_imu(state, data, net_batch if periods_only else None)
     sup = None
     if cfg.uses_denoiser and batch.truth is not None:
-        sup = supervised_loss(batch, imu, cfg.loss).mean()
+        sup = supervised_loss(net_batch, imu, cfg.loss).mean()
     if cfg.variant == "imu_plus":
         if sup is None:
             raise ImpcError("imu_plus is supervised on ground truth; the logs have none")
         return sup, batch
-    if cfg.variant == "impc" and cfg.impc_coupling == "decoupled":
+    if decoupled:
         # parameters: mpc_plus's residual on the classic samples (no network in this path)
         x_c = batch.estimate
         x_s = _start(cfg, data, batch, x_c, data.imu, state.params)
         x_pred_c = _prediction(cfg, x_c, batch, state.params, mpc, x_s)
-        loss = step_loss(imu_next(batch, x_c, data.imu), x_pred_c, cfg.loss).mean()
-        it = state.iteration if iteration is None else iteration
-        if cfg.consistency_weight > 0 and it >= cfg.consistency_start * cfg.iterations:
+        loss = step_loss(classic_target(), x_pred_c, cfg.loss).mean()
+        if consistency:
             x_k = imu_states(batch, imu)
             with torch.no_grad():
                 x_s = _start(cfg, data, batch, x_k, imu, state.params)
@@ -161,7 +201,8 @@ def batch_loss(
         x_k = batch.estimate if state.denoiser is None else imu_states(batch, imu)
         x_s = _start(cfg, data, batch, x_k, imu.detach(), state.params)
         x_pred = _prediction(cfg, x_k, batch, state.params, mpc, x_s)
-        loss = step_loss(imu_next(batch, x_k, imu), x_pred, cfg.loss).mean()
+        target = classic_target() if state.denoiser is None else imu_next(batch, x_k, imu)
+        loss = step_loss(target, x_pred, cfg.loss).mean()
     if sup is not None and cfg.supervised_weight > 0:
         loss = loss + cfg.supervised_weight * sup
     return loss, batch
@@ -212,6 +253,7 @@ def train(
     if cfg.objective == "bilevel" and cfg.variant != "imu_plus":
         mpc = MPC(nominal or VehicleParams(), MPCConfig(
             horizon=cfg.mpc_horizon, dt_s=data.dt_ctrl_s, warm_start=False))  # fmt: skip
+    classic = classic_targets(data) if cfg.variant != "imu_plus" else None
     start, stop = state.iteration, cfg.iterations if until is None else min(until, cfg.iterations)
     run = state  # narrowed for the closures
 
@@ -232,7 +274,7 @@ def train(
         state.optimizer,
         state.scheduler,
         range(start, stop),
-        lambda it: (batch_loss(cfg, run, data, mpc)[0], {}),
+        lambda it: (batch_loss(cfg, run, data, mpc, classic_next=classic)[0], {}),
         on_row,
         metrics=lambda: param_errors(run.params, truth),
         stop=NonFinite("loss", "batch", ImpcError, (RuntimeError, ValueError), where),
@@ -248,6 +290,7 @@ __all__ = [
     "Variant",
     "attitude_rmse_rad",
     "batch_loss",
+    "classic_targets",
     "corrected_imu",
     "initial_vehicle",
     "load_checkpoint",

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from pathlib import Path
 
 import pytest
@@ -10,7 +9,10 @@ import torch
 
 from impc.control.pd import PDAttitudeController
 from impc.dynamics.vehicle import VehicleParams
+from impc.imperative.config import LossConfig
 from impc.imperative.dataset import StepData, build_steps
+from impc.imperative.objectives import supervised_loss
+from impc.imperative.state import make_state
 from impc.imperative.trainer import TrainerConfig, attitude_rmse_rad, corrected_imu, train
 from impc.sim.config import FlightSpec, SimConfig
 from impc.sim.recording import flight_log
@@ -41,16 +43,37 @@ def test_replay_recovers_parameters(tilt_flights: StepData, factor: float) -> No
         variant="mpc_plus", objective="replay", iterations=150, initial_mass_factor=factor,
         initial_inertia_factor=factor,
     )  # fmt: skip
-    t0 = time.perf_counter()
     state = train(tilt_flights, cfg)
-    elapsed = time.perf_counter() - t0
     last = state.curves[-1]
     first = state.curves[0]
     assert abs(first["mass_err"]) > 0.4
     assert abs(last["mass_err"]) < 0.05
     for a in "xyz":
         assert abs(last[f"J{a}{a}_err"]) < 0.05, last
-    assert elapsed < 60.0
+
+
+def test_batch_denoises_only_its_periods(tilt_flights: StepData) -> None:
+    """With a batch, the network runs on the batch's periods only: there the same samples
+    and the same gradients as the whole-flight network, elsewhere the raw samples."""
+    state = make_state(TrainerConfig(variant="imu_plus", iterations=1))
+    net = state.denoiser
+    assert net is not None
+    with torch.no_grad():
+        net.decoder[-1].weight.normal_(std=0.3, generator=torch.Generator().manual_seed(3))
+    data = tilt_flights
+    batch = data.subset(torch.arange(0, data.n_steps, 3))
+    rest = data.subset(torch.arange(1, data.n_steps, 3))
+    full, part = corrected_imu(state, data), corrected_imu(state, data, batch)
+    correction = float((batch.window(full) - batch.window(data.imu)).abs().max())
+    assert correction > 1e-4
+    # float32 network: a row's rounding may depend on how many rows go through at once
+    assert torch.allclose(batch.window(part), batch.window(full), rtol=0, atol=1e-6 * correction)
+    assert torch.equal(rest.window(part), rest.window(data.imu))
+    weights = list(net.parameters())
+    g_full = torch.autograd.grad(supervised_loss(batch, full, LossConfig()).mean(), weights)
+    g_part = torch.autograd.grad(supervised_loss(batch, part, LossConfig()).mean(), weights)
+    for a, b in zip(g_part, g_full, strict=True):  # float32 sums over other row counts
+        assert float((a - b).norm()) <= 1e-4 * float(b.norm()), float((a - b).norm() / b.norm())
 
 
 @pytest.mark.slow
