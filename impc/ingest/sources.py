@@ -82,7 +82,9 @@ class SourceConfig(StrictConfig):
         False,
         description=(
             "refuse a damaged source with a one-line error; false: keep what validates "
-            "(ULog: damaged messages and unusable non-IMU messages dropped) and list what was "
+            "(ULog: damaged messages and unusable non-IMU messages dropped; ROS 1 and MCAP "
+            "bags: damaged records and chunks dropped, reading resumed at the next valid "
+            "record; any bag: messages that do not deserialise dropped) and list what was "
             "dropped (message ids, byte offsets, time ranges, counts) under "
             "quality.source_damage in the flight metadata"
         ),
