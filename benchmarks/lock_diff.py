@@ -18,18 +18,24 @@ from pathlib import Path
 import yaml
 
 
-def outputs(lock: Path) -> dict[str, str]:
-    """Output path → md5 (``.dir`` for folders) over every stage of ``lock``."""
+def outputs(lock: Path, only: list[str] | None = None) -> dict[str, str]:
+    """Output path → md5 (``.dir`` for folders) over every stage of ``lock`` (or ``only``)."""
     stages = yaml.safe_load(lock.read_text(encoding="utf-8"))["stages"]
-    return {out["path"]: out["md5"] for stage in stages.values() for out in stage.get("outs", [])}
+    return {
+        out["path"]: out["md5"]
+        for name, stage in stages.items()
+        if not only or name in only
+        for out in stage.get("outs", [])
+    }
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("before", type=Path)
     ap.add_argument("after", type=Path)
+    ap.add_argument("--stages", nargs="*", default=[], help="compare only these stages' outputs")
     args = ap.parse_args()
-    before, after = outputs(args.before), outputs(args.after)
+    before, after = outputs(args.before, args.stages), outputs(args.after, args.stages)
     differ = 0
     for path, md5 in sorted(before.items()):
         now = after.get(path)

@@ -5,7 +5,8 @@ Clones the committed tree into a temporary folder with nothing beside it (no ``s
 copies the chosen params file over ``pipeline/params.yaml`` there, runs ``dvc repro`` and
 stamps each ``Running stage`` line as it arrives: a stage's time is from its line to the
 next one (or to the end), DVC's own hashing included. Prints a markdown table;
-``--keep DIR`` keeps the whole clone (its ``dvc.lock`` holds the output hashes).
+``--keep DIR`` keeps the whole clone (its ``dvc.lock`` holds the output hashes);
+``--stages A B`` runs only those stages and what they depend on.
 """
 
 from __future__ import annotations
@@ -37,13 +38,14 @@ def main() -> None:
     ap.add_argument("--params", type=Path, default=Path("pipeline/params.yaml"))
     ap.add_argument("--force", action="store_true", help="dvc repro -f")
     ap.add_argument("--keep", type=Path, default=None, help="keep the clone here")
+    ap.add_argument("--stages", nargs="*", default=[], help="only these stages (and upstream)")
     args = ap.parse_args()
     tmp = Path(tempfile.mkdtemp(prefix="impc-study-"))
     repo = tmp / "impc-pipeline"
     subprocess.run(["git", "clone", "--quiet", "--no-hardlinks", str(REPO), str(repo)], check=True)
     shutil.copy(REPO / args.params, repo / "pipeline" / "params.yaml")
     env = {**os.environ, "DVC_NO_ANALYTICS": "1", "PYTHONPATH": str(repo), "MPLBACKEND": "Agg"}
-    cmd = ["dvc", "repro", *(["-f"] if args.force else [])]
+    cmd = ["dvc", "repro", *(["-f"] if args.force else []), *args.stages]
     load0 = os.getloadavg()
     marks: list[tuple[str, float]] = []
     t0 = time.perf_counter()
