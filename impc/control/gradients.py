@@ -30,6 +30,8 @@ from typing import Any
 import torch
 from torch import Tensor
 
+from impc.control.ilqr.numba_adjoint import implicit_vjp_numba
+from impc.control.ilqr.numba_backend import numba_solve
 from impc.control.ilqr.result import SolveResult
 from impc.control.ilqr.riccati import backward_pass
 from impc.control.ilqr.torch_backend import linearise
@@ -166,6 +168,7 @@ class ImplicitMPC(torch.autograd.Function):
         res = solver(data, static, v_init, config)
         info["result"] = res
         ctx.static, ctx.exact_hessian = static, exact_hessian
+        ctx.numba_adjoint = solver is numba_solve
         ctx.save_for_backward(res.x, res.v, res.side, *fields)
         return res.x, res.v
 
@@ -173,7 +176,8 @@ class ImplicitMPC(torch.autograd.Function):
     def backward(ctx: Any, grad_x: Tensor, grad_v: Tensor) -> tuple[Tensor | None, ...]:
         x, v, side, *fields = ctx.saved_tensors
         needs = tuple(ctx.needs_input_grad[6:])
-        grads = implicit_vjp(
+        vjp = implicit_vjp_numba if ctx.numba_adjoint else implicit_vjp
+        grads = vjp(
             OCPData(*fields), ctx.static, x, v, side, grad_x, grad_v, ctx.exact_hessian, needs
         )
         return (None, None, None, None, None, None, *grads)

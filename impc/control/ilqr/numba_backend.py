@@ -119,7 +119,9 @@ def _rollout(
 
 
 @njit(cache=True, error_model="numpy")
-def _linearise(x: F64, v: F64, mix: F64, body: Body, Fxv: F64, Fxu: F64, u: F64, work: F64) -> None:
+def linearise_path(
+    x: F64, v: F64, mix: F64, body: Body, Fxv: F64, Fxu: F64, u: F64, work: F64
+) -> None:
     """``Fxv[t] = [F_x | F_u M]`` (12, 16) along the trajectory (:func:`ilqr.linearise`)."""
     inv_mass, J, Jinv, g, h = body
     for t in range(v.shape[0]):
@@ -178,7 +180,7 @@ def _solve_one(
     Ja = cost
     active, converged, use_warm, it = True, False, False, 0
     while it < max_it:
-        _linearise(x, v, mix, body, Fxv, Fxu, u, jw)
+        linearise_path(x, v, mix, body, Fxv, Fxu, u, jw)
         ok, dV1, dV2 = backward(
             C, c, nu_ref, C_N, c_N, x_ref_N, lower, upper, Fxv, x, v, reg, kw, use_warm,
             K, k, side, settings, qp_steps, buf, free,
@@ -324,4 +326,4 @@ def numba_solve(
     return solve(compact_problem(data, static), v_init, config)
 
 
-__all__ = ["PARALLEL_MIN_BATCH", "compact_problem", "numba_solve", "solve"]
+__all__ = ["PARALLEL_MIN_BATCH", "compact_problem", "linearise_path", "numba_solve", "solve"]

@@ -18,8 +18,7 @@ batch.
 
 from __future__ import annotations
 
-import math
-
+import numpy as np
 from numba import njit
 
 from impc.arrays import F64
@@ -32,8 +31,8 @@ NV = 16
 @njit(cache=True, error_model="numpy")
 def derivative(x: F64, u: F64, inv_mass: float, J: F64, Jinv: F64, g: float, out: F64) -> None:
     """Write ``out = f(x, u)`` (12,) for one state x (12,) and wrench u (4,)."""
-    cf, ct, cp = math.cos(x[3]), math.cos(x[4]), math.cos(x[5])
-    sf, st, sp = math.sin(x[3]), math.sin(x[4]), math.sin(x[5])
+    cf, ct, cp = np.cos(x[3]), np.cos(x[4]), np.cos(x[5])
+    sf, st, sp = np.sin(x[3]), np.sin(x[4]), np.sin(x[5])
     p, q, r = x[9], x[10], x[11]
     a = sf * q + cf * r
     inv_ct = 1.0 / ct
@@ -97,8 +96,8 @@ def _blocks(u: F64, inv_mass: float, J: F64, Jinv: F64, g: float, w: F64) -> Non
     z_B/m; ``_K`` f, the same expressions as :func:`derivative` (trigonometry shared).
     """
     x = _XS
-    cf, ct, cp = math.cos(w[x, 3]), math.cos(w[x, 4]), math.cos(w[x, 5])
-    sf, st, sp = math.sin(w[x, 3]), math.sin(w[x, 4]), math.sin(w[x, 5])
+    cf, ct, cp = np.cos(w[x, 3]), np.cos(w[x, 4]), np.cos(w[x, 5])
+    sf, st, sp = np.sin(w[x, 3]), np.sin(w[x, 4]), np.sin(w[x, 5])
     p, q, r = w[x, 9], w[x, 10], w[x, 11]
     inv_ct = 1.0 / ct
     tt = st * inv_ct
@@ -246,4 +245,84 @@ def step_jacobians(
         Fxu[i, 6 + i] = (h / 6.0) * 6.0  # Σ of the unit velocity columns: 1 + 2 + 2 + 1
 
 
-__all__ = ["JAC_ROWS", "derivative", "step", "step_jacobians"]
+@njit(cache=True, error_model="numpy")
+def rk4_vjp(
+    x: F64, u: F64, lam: F64, inv_mass: float, J: F64, Jinv: F64, g: float, h: float,
+    grads: F64, w: F64,
+) -> None:  # fmt: skip
+    """Reverse mode of :func:`step`: the gradients of ``λᵀ F(x, u; m, J)``.
+
+    Generic in the scalar type: with complex ``x``, ``u``, ``lam`` (and ``grads``, ``w``)
+    it is the complex-step derivative of these gradients (every operation is analytic),
+    which :mod:`.numba_adjoint` uses for second derivatives.
+
+    Args:
+        x: (12,) state, u: (4,) wrench, lam: (12,) weight.
+        inv_mass, J, Jinv, g, h: as :func:`step` (real).
+        grads: (6, 12): out row 0 ``∂/∂x``, row 1 ``[∂/∂u, ∂/∂m]`` (columns 0–3, 4),
+            row 2 ``∂/∂J`` (columns 0–8, row-major; J⁻¹ follows J); rows 3–5 scratch.
+        w: (4, JAC_ROWS, 16) scratch, one block workspace per RK4 stage.
+    """
+    c_stage = (0.0, 0.5 * h, 0.5 * h, h)
+    b_stage = (h / 6.0, h / 3.0, h / 3.0, h / 6.0)
+    for s in range(4):  # stage states X_s and their blocks (f in row _K)
+        for i in range(NX):
+            w[s, _XS, i] = x[i]
+            if s > 0:
+                w[s, _XS, i] += c_stage[s] * w[s - 1, _K, i]
+        _blocks(u, inv_mass, J, Jinv, g, w[s])
+    xb, ub, jb, kb, xs, mb = grads[0], grads[1], grads[2], grads[3], grads[4], grads[5]
+    for i in range(NX):
+        xb[i] = lam[i]
+        ub[i] = 0.0
+        jb[i] = 0.0
+        mb[i] = 0.0  # m̄ in 0–2, (J⁻¹)̄ in 3–11
+    for s in range(3, -1, -1):
+        ws = w[s]
+        for i in range(NX):  # k̄_s = b_s λ + c_{s+1} X̄_{s+1} (X̄_{s+1} in xs)
+            kb[i] = b_stage[s] * lam[i]
+            if s < 3:
+                kb[i] += c_stage[s + 1] * xs[i]
+            xs[i] = 0.0
+        # X̄_s = A_sᵀ k̄_s from the blocks of A (see _blocks)
+        for i in range(3):
+            xs[6 + i] += kb[i]
+            ke, kp, kw = kb[3 + i], kb[6 + i], kb[9 + i]
+            xs[3] += ws[_E + i, 0] * ke
+            xs[4] += ws[_E + i, 1] * ke
+            for j in range(3):
+                xs[9 + j] += ws[_E + i, 2 + j] * ke + ws[_W + i, j] * kw
+                xs[3 + j] += ws[_P + i, j] * kp
+        # B_sᵀ k̄_s and the parameters at X_s: m (through 1/m), J⁻¹ and J
+        tz = ws[_BZ, 0] * kb[6] + ws[_BZ, 1] * kb[7] + ws[_BZ, 2] * kb[8]
+        ub[0] += tz
+        ub[4] -= inv_mass * u[0] * tz
+        p, q, r = ws[_XS, 9], ws[_XS, 10], ws[_XS, 11]
+        jw0 = J[0, 0] * p + J[0, 1] * q + J[0, 2] * r
+        jw1 = J[1, 0] * p + J[1, 1] * q + J[1, 2] * r
+        jw2 = J[2, 0] * p + J[2, 1] * q + J[2, 2] * r
+        m0 = u[1] - (q * jw2 - r * jw1)
+        m1 = u[2] - (r * jw0 - p * jw2)
+        m2 = u[3] - (p * jw1 - q * jw0)
+        for j in range(3):
+            mb[j] = Jinv[0, j] * kb[9] + Jinv[1, j] * kb[10] + Jinv[2, j] * kb[11]
+            ub[1 + j] += mb[j]
+            mb[3 + 3 * j] += kb[9 + j] * m0
+            mb[4 + 3 * j] += kb[9 + j] * m1
+            mb[5 + 3 * j] += kb[9 + j] * m2
+        c0, c1, c2 = q * mb[2] - r * mb[1], r * mb[0] - p * mb[2], p * mb[1] - q * mb[0]
+        for j in range(3):  # J̄ += (ω × m̄) ωᵀ
+            om = ws[_XS, 9 + j]
+            jb[j] += c0 * om
+            jb[3 + j] += c1 * om
+            jb[6 + j] += c2 * om
+        for i in range(NX):
+            xb[i] += xs[i]
+    for a in range(3):  # J̄ -= J⁻ᵀ (J⁻¹)̄ J⁻ᵀ
+        for b in range(3):
+            for i in range(3):
+                for j in range(3):
+                    jb[3 * a + b] -= Jinv[i, a] * mb[3 + 3 * i + j] * Jinv[b, j]
+
+
+__all__ = ["JAC_ROWS", "derivative", "rk4_vjp", "step", "step_jacobians"]

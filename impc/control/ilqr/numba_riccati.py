@@ -254,6 +254,23 @@ def _stage_value(K: F64, k: F64, t: int, w: F64) -> tuple[float, float]:
 
 
 @njit(cache=True, error_model="numpy")
+def _feedback(w: F64, K: F64, t: int, free: Mask) -> bool:
+    """``K[t] = -(Q_vv + λI)_ff⁻¹ (Q_vx)_f``, zero rows where clamped (H = rows ``_QR``).
+
+    Leaves the masked factor in rows ``_L``; False where it fails.
+    """
+    if not _masked_chol(w, free):
+        return False
+    for j in range(NX):
+        for i in range(NU):
+            w[_TMP, i] = w[_QM + NX + i, j] if free[i] else 0.0
+        _chol_solve4(w, w, _TMP, w, _TMP)
+        for i in range(NU):
+            K[t, i, j] = -w[_TMP, i]
+    return True
+
+
+@njit(cache=True, error_model="numpy")
 def backward(
     C: F64, c: F64, nu_ref: F64, C_N: F64, c_N: F64, x_ref_N: F64, lower: F64, upper: F64,
     Fxv: F64, x: F64, v: F64, reg: float, warm: F64, use_warm: bool,
@@ -305,19 +322,55 @@ def backward(
             return False, dV1, dV2
         for i in range(NU):
             free[i] = side[t, i] == 0
-        if not _masked_chol(w, free):
+        if not _feedback(w, K, t, free):
             return False, dV1, dV2
-        # K = -(Q_vv + λI)_ff⁻¹ (Q_vx)_f, zero rows where clamped
-        for j in range(NX):
-            for i in range(NU):
-                w[_TMP, i] = w[_QM + NX + i, j] if free[i] else 0.0
-            _chol_solve4(w, w, _TMP, w, _TMP)
-            for i in range(NU):
-                K[t, i, j] = -w[_TMP, i]
         s1, s2 = _stage_value(K, k, t, w)
         dV1 += s1
         dV2 += 0.5 * s2
     return True, dV1, dV2
 
 
-__all__ = ["WORK_ROWS", "backward", "nanmax"]
+@njit(cache=True, error_model="numpy")
+def lqr_fixed_side(
+    H: F64, g: F64, H_N: F64, g_N: F64, Fxv: F64, side: I8, K: F64, k: F64, w: F64,
+    free: Mask,
+) -> bool:  # fmt: skip
+    """:func:`riccati.backward_pass` with a given clamped set (target 0, no λ): an LQR.
+
+    Args:
+        H: (N, 16, 16) stage Hessians, g: (N, 16) stage gradients.
+        H_N: (12, 12), g_N: (12,) terminal Hessian and gradient.
+        Fxv: (N, 12, 16) ``[F_x | F_v]``.
+        side: (N, 4) clamped set (those controls' steps are 0).
+        K: (N, 4, 12) out, k: (N, 4) out.
+        w: (WORK_ROWS, 16) scratch; free: (4,) scratch.
+
+    Returns:
+        False where a free block of Q_vv was not positive definite.
+    """
+    N = g.shape[0]
+    for i in range(NX):
+        for j in range(NX):
+            w[_V + i, j] = H_N[i, j]
+        w[_VV, i] = g_N[i]
+    for i in range(NV):
+        w[_DN, i] = 0.0
+    for t in range(N - 1, -1, -1):
+        _stage_q(H, t, g, Fxv, t, w)
+        for i in range(NU):
+            for j in range(NU):
+                w[_QR + i, j] = w[_QM + NX + i, NX + j]
+            w[_QU, i] = w[_Q, NX + i]
+            free[i] = side[t, i] == 0
+        if not _feedback(w, K, t, free):
+            return False
+        for i in range(NU):
+            w[_TMP, i] = w[_QU, i] if free[i] else 0.0
+        _chol_solve4(w, w, _TMP, w, _TMP)
+        for i in range(NU):
+            k[t, i] = -w[_TMP, i] if free[i] else 0.0
+        _stage_value(K, k, t, w)
+    return True
+
+
+__all__ = ["WORK_ROWS", "backward", "lqr_fixed_side", "nanmax"]
