@@ -31,7 +31,8 @@ import torch
 from torch import Tensor
 
 from impc.control.ilqr.numba_adjoint import implicit_vjp_numba
-from impc.control.ilqr.numba_backend import numba_solve
+from impc.control.ilqr.numba_backend import compact_problem, numba_solve
+from impc.control.ilqr.numba_backend import solve as numba_backend_solve
 from impc.control.ilqr.result import SolveResult
 from impc.control.ilqr.riccati import backward_pass
 from impc.control.ilqr.torch_backend import linearise
@@ -165,10 +166,14 @@ class ImplicitMPC(torch.autograd.Function):
         *fields: Tensor,
     ) -> tuple[Tensor, Tensor]:
         data = OCPData(*fields)
-        res = solver(data, static, v_init, config)
+        ctx.problem = None
+        if solver is numba_solve:  # keep the solve's problem for the numba adjoint
+            ctx.problem = compact_problem(data, static)
+            res = numba_backend_solve(ctx.problem, v_init, config)
+        else:
+            res = solver(data, static, v_init, config)
         info["result"] = res
         ctx.static, ctx.exact_hessian = static, exact_hessian
-        ctx.numba_adjoint = solver is numba_solve
         ctx.save_for_backward(res.x, res.v, res.side, *fields)
         return res.x, res.v
 
@@ -176,10 +181,16 @@ class ImplicitMPC(torch.autograd.Function):
     def backward(ctx: Any, grad_x: Tensor, grad_v: Tensor) -> tuple[Tensor | None, ...]:
         x, v, side, *fields = ctx.saved_tensors
         needs = tuple(ctx.needs_input_grad[6:])
-        vjp = implicit_vjp_numba if ctx.numba_adjoint else implicit_vjp
-        grads = vjp(
-            OCPData(*fields), ctx.static, x, v, side, grad_x, grad_v, ctx.exact_hessian, needs
-        )
+        data = OCPData(*fields)
+        if ctx.problem is not None:
+            grads = implicit_vjp_numba(
+                data, ctx.static, x, v, side, grad_x, grad_v, ctx.exact_hessian, needs,
+                ctx.problem,
+            )  # fmt: skip
+        else:
+            grads = implicit_vjp(
+                data, ctx.static, x, v, side, grad_x, grad_v, ctx.exact_hessian, needs
+            )
         return (None, None, None, None, None, None, *grads)
 
 

@@ -26,6 +26,7 @@ The cost fields' terms are linear in the data and are written out in torch
 from __future__ import annotations
 
 import numpy as np
+import numpy.typing as npt
 import torch
 from numba import njit, prange
 from torch import Tensor
@@ -204,9 +205,10 @@ def adjoint_one(
 
 
 Data = tuple[F64, F64, I8, F64, F64, F64, F64, F64, F64, F64, F64, F64]
-# (x, v, side, C, c, nu_ref, C_N, c_N, x_ref_N, mix, grad_x, grad_v), batch-major
+# (x, v, side, C, c, nu_ref, C_N, c_N, x_ref_N, mix, grad_x, grad_v): the problem's
+# C (N|1, B|1, 16, 16) and the trajectories time-major, as the torch side holds them
 Bodies = tuple[F64, F64, F64, float, float]
-Out = tuple[F64, F64, F64, np.ndarray]  # (dnu, dlam, theta, ok)
+Out = tuple[F64, F64, F64, npt.NDArray[np.bool_]]  # (dnu, dlam, theta, ok), batch-major
 
 
 @njit(cache=True, error_model="numpy")
@@ -214,30 +216,24 @@ def _adjoint_problem(b: int, data: Data, bodies: Bodies, exact: bool, out: Out) 
     x, v, side, C, c, nu_ref, C_N, c_N, x_ref_N, mix, grad_x, grad_v = data
     inv_mass, J, Jinv, g, h = bodies
     dnu, dlam, theta, ok = out
-    bs = 1 if C.shape[0] > 1 else 0
+    bs = 1 if C.shape[1] > 1 else 0
     ok[b] = adjoint_one(
-        x[b], v[b], side[b], C[b * bs], c[b], nu_ref[b], C_N[b], c_N[b], x_ref_N[b], mix,
-        (inv_mass[b], J[b], Jinv[b], g, h), grad_x[b], grad_v[b], exact,
-        dnu[b], dlam[b], theta[b],
+        x[:, b], v[:, b], side[:, b], C[:, b * bs], c[:, b], nu_ref[:, b], C_N[b], c_N[b],
+        x_ref_N[b], mix, (inv_mass[b], J[b], Jinv[b], g, h), grad_x[:, b], grad_v[:, b],
+        exact, dnu[b], dlam[b], theta[b],
     )  # fmt: skip
 
 
 @njit(cache=True, error_model="numpy")
 def _adjoint_serial(data: Data, bodies: Bodies, exact: bool, out: Out) -> None:
-    for b in range(data[0].shape[0]):
+    for b in range(data[0].shape[1]):
         _adjoint_problem(b, data, bodies, exact, out)
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
 def _adjoint_parallel(data: Data, bodies: Bodies, exact: bool, out: Out) -> None:
-    for b in prange(data[0].shape[0]):
+    for b in prange(data[0].shape[1]):
         _adjoint_problem(b, data, bodies, exact, out)
-
-
-def _bm(t: Tensor) -> F64:
-    """A time-major (T, B, ...) tensor as a contiguous batch-major float64 array."""
-    out: F64 = t.detach().transpose(0, 1).contiguous().numpy()
-    return out
 
 
 def _np(t: Tensor) -> F64:
@@ -257,9 +253,9 @@ def adjoint_arrays(
     N, Bn = v.shape[0], v.shape[1]
     body = problem.body
     data = (
-        _bm(x), _bm(v), _bm(side), _bm(problem.C), _bm(problem.c), _bm(problem.nu_ref),
+        _np(x), _np(v), _np(side), _np(problem.C), _np(problem.c), _np(problem.nu_ref),
         _np(problem.C_N), _np(problem.c_N), _np(problem.x_ref_N), _np(problem.mix),
-        _bm(grad_x), _bm(grad_v),
+        _np(grad_x), _np(grad_v),
     )  # fmt: skip
     bodies = (
         _np(body.inv_mass), _np(body.inertia), _np(body.inertia_inv), float(body.gravity_m_s2),
@@ -277,43 +273,45 @@ def adjoint_arrays(
 def implicit_vjp_numba(
     data: OCPData, static: OCPStatic, x: Tensor, v: Tensor, side: Tensor, grad_x: Tensor,
     grad_v: Tensor, exact_hessian: bool, needs: tuple[bool, ...],
+    problem: Problem | None = None,
 ) -> tuple[Tensor | None, ...]:  # fmt: skip
-    """:func:`impc.control.gradients.implicit_vjp` (same arguments, float64 CPU) in numba.
+    r""":func:`impc.control.gradients.implicit_vjp` (same arguments, float64 CPU) in numba.
 
-    The kernels give δν, δλ and the mass/inertia terms; the cost fields' terms of
-    :math:`w^\\top\\partial R/\\partial\\theta` are linear in the data and written out here
-    (with :math:`a = \\delta\\nu`, :math:`d = \\nu - \\nu^{ref}`, T = blkdiag(I, M):
+    ``problem``: the solve's :func:`.numba_backend.compact_problem` of ``data`` (built here
+    when None). The kernels give δν, δλ and the mass/inertia terms; the cost fields' terms
+    of :math:`w^\top\partial R/\partial\theta` are linear in the data and written out
+    here (with :math:`a = \delta\nu`, :math:`d = \nu - \nu^{ref}`, T = blkdiag(I, M):
     ∂/∂p = T a, ∂/∂ν^{ref} = −C a, ∂/∂Q = (Ta)(Td)ᵀ + (Td)(Ta)ᵀ, likewise terminal).
     """
     N = v.shape[0]
-    problem = compact_problem(data, static)
+    if problem is None:
+        problem = compact_problem(data, static)
     dnu, dlam, theta = adjoint_arrays(problem, x, v, side, grad_x, grad_v, exact_hessian)
     Bn = dnu.shape[0]
     a = dnu[:, :N]  # (B, N, 16)
     aN = dnu[:, N, :NX]  # (B, 12)
     M = static.mix
     out: list[Tensor | None] = [None] * len(needs)
-    C = problem.C.transpose(0, 1)  # (B|1, N|1, 16, 16), symmetric
-    Ca = (C @ a.unsqueeze(-1)).squeeze(-1) if any(needs[4:7]) or needs[3] else None
     if needs[0]:
         out[0] = dlam[:, 0]
     if needs[1]:
         out[1] = theta[:, 0]
     if needs[2]:
         out[2] = theta[:, 1:].reshape(Bn, 3, 3)
-    Ta = torch.cat((a[..., :NX], a[..., NX:] @ M.mT), -1)
+    if needs[3] or needs[4]:
+        Ta = torch.cat((a[..., :NX], a[..., NX:] @ M.mT), -1)
+        out[4] = Ta if needs[4] else None
     if needs[3]:
         nu = torch.cat((x[:-1], v), -1).transpose(0, 1)
         Td_ = nu - problem.nu_ref.transpose(0, 1)
         Td = torch.cat((Td_[..., :NX], Td_[..., NX:] @ M.mT), -1)
         G = Ta.unsqueeze(-1) * Td.unsqueeze(-2)
         out[3] = G + G.mT
-    if needs[4]:
-        out[4] = Ta
-    if Ca is not None and needs[5]:
-        out[5] = -Ca[..., :NX]
-    if Ca is not None and needs[6]:
-        out[6] = -torch.linalg.solve(M.mT, Ca[..., NX:].unsqueeze(-1)).squeeze(-1)
+    if needs[5] or needs[6]:
+        C = problem.C.transpose(0, 1)  # (B|1, N|1, 16, 16), symmetric
+        Ca = (C @ a.unsqueeze(-1)).squeeze(-1)
+        out[5] = -Ca[..., :NX] if needs[5] else None
+        out[6] = -(Ca[..., NX:] @ torch.linalg.inv(M)) if needs[6] else None
     if needs[7]:
         dN = x[-1] - data.x_ref_N.detach()
         G = aN.unsqueeze(-1) * dN.unsqueeze(-2)
