@@ -7,7 +7,8 @@ uses numba's threads, one per core by default, for B >= ``PARALLEL_MIN_BATCH``).
 * impc: forward cold (no warm start, median of 5), forward warm (median over a closed loop
   of ``--steps`` steps, warm-started from the shifted previous solution; B = 512 uses
   ``--steps-512``), backward (IMPLICIT gradient of ‖x₁‖² w.r.t. mass and inertia, median of
-  5) at B = 1, 32, 512, for ``backend="auto"`` (numba solve, torch adjoint) and ``"torch"``.
+  5) at B = 1, 32, 512, for ``backend="auto"`` (numba solve and numba adjoint) and
+  ``"torch"``; the ratio backward / warm forward of the same batch (issue 18's bar: <= 2).
 * PyPose ``pp.module.MPC`` (0.9.5): B = 1, unconstrained (it has no box constraints), no
   terminal cost, 10 iLQR steps (its ``ReduceToBason``), autograd Jacobians: a few reps.
 * locuslab mpc.pytorch: same constrained problem (horizon N+1 states, the terminal weight
@@ -223,8 +224,9 @@ def main() -> None:
         except ImportError as exc:
             notes.append(f"locuslab mpc.pytorch not importable: {exc}")
     print("| solver | B | fwd cold ms | fwd warm ms (iters) | warm ms/problem | bwd ms "
-          "| PyPose cold / this cold | PyPose cold / this warm |")  # fmt: skip
-    print("|---|---|---|---|---|---|---|---|")
+          "| bwd ms/problem | bwd / fwd warm | PyPose cold / this cold "
+          "| PyPose cold / this warm |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|---|---|")
     for (backend, B), r in rows.items():
         ratio = (
             f"{pp_r['cold'] / r['cold']:.0f}x | {pp_r['cold'] / r['warm']:.0f}x"
@@ -232,14 +234,15 @@ def main() -> None:
             else "- | -"
         )
         print(f"| impc ({backend}) | {B} | {r['cold']:.2f} | {r['warm']:.2f} ({r['its']:.0f}) "
-              f"| {r['warm'] / B:.4f} | {r['bwd']:.2f} | {ratio} |")  # fmt: skip
+              f"| {r['warm'] / B:.4f} | {r['bwd']:.2f} | {r['bwd'] / B:.4f} "
+              f"| {r['bwd'] / r['warm']:.2f} | {ratio} |")  # fmt: skip
     if pp_r is not None:
         print(f"| PyPose pp.module.MPC (unconstrained) | 1 | {pp_r['cold']:.0f} | (no warm start) "
-              f"| - | {pp_r['bwd']:.0f} | 1x | - |")  # fmt: skip
+              f"| - | {pp_r['bwd']:.0f} | - | - | 1x | - |")  # fmt: skip
     for B, r in lk.items():
         ratio = f"{pp_r['cold'] / r['cold']:.1f}x" if pp_r is not None and B == 1 else "-"
         print(f"| locuslab mpc.pytorch | {B} | {r['cold']:.0f} | (not run) | {r['cold'] / B:.2f} "
-              f"(cold) | {r['bwd']:.0f} | {ratio} | - |")  # fmt: skip
+              f"(cold) | {r['bwd']:.0f} | {r['bwd'] / B:.2f} | - | {ratio} | - |")  # fmt: skip
     for B, r in lk.items():
         print(f"locuslab B={B}: max |Δf₀| vs ours {r['err']:.1e} N (same problem, eps 1e-4)")
     if pp_r is not None:
@@ -248,6 +251,10 @@ def main() -> None:
               f"({pp_r['bwd'] / a['bwd']:.0f}x)")  # fmt: skip
     for n in notes:
         print(n)
+    print(
+        "Quoted, not run: DiffMPC (ICLR 2026, GPU), linear 8-state problem at batch 64: "
+        "~0.033 ms forward + ~0.045 ms backward per problem."
+    )
 
 
 if __name__ == "__main__":
