@@ -46,7 +46,7 @@ Body = tuple[float, F64, F64, float, float]
 @njit(cache=True, error_model="numpy")
 def _cs_vjp(
     x: F64, u: F64, dx: F64, du: F64, lam: F64, dlam: F64, body: Body, G: F64, W: F64,
-    zx: F64, zu: F64, zl: F64,
+    zx: F64, zu: F64, zl: F64, params: bool,
 ) -> None:  # fmt: skip
     """:func:`rk4_vjp` at ``(x + iε dx, u + iε du)`` with weight ``λ + iε δλ`` into G (complex)."""
     inv_mass, J, Jinv, g, h = body
@@ -55,7 +55,7 @@ def _cs_vjp(
         zl[i] = complex(lam[i], EPS_CS * dlam[i])
     for i in range(NU):
         zu[i] = complex(u[i], EPS_CS * du[i])
-    rk4_vjp(zx, zu, zl, inv_mass, J, Jinv, g, h, G, W)
+    rk4_vjp(zx, zu, zl, inv_mass, J, Jinv, g, h, G, W, params)
 
 
 @njit(cache=True, error_model="numpy")
@@ -140,7 +140,7 @@ def adjoint_one(
                 else:
                     for i in range(NU):
                         eu[i] = mix[i, j - NX]
-                _cs_vjp(x[t], u[t], ex, eu, lam[t], zero, body, G, W, zx, zu, zl)
+                _cs_vjp(x[t], u[t], ex, eu, lam[t], zero, body, G, W, zx, zu, zl, False)
                 ex[:] = 0.0
                 eu[:] = 0.0
                 for i in range(NX):
@@ -197,7 +197,7 @@ def adjoint_one(
                 mix[i, 0] * dnu[t, 12] + mix[i, 1] * dnu[t, 13] + mix[i, 2] * dnu[t, 14]
                 + mix[i, 3] * dnu[t, 15]
             )  # fmt: skip
-        _cs_vjp(x[t], u[t], dnu[t, :NX], eu, lam[t], dlam[t + 1], body, G, W, zx, zu, zl)
+        _cs_vjp(x[t], u[t], dnu[t, :NX], eu, lam[t], dlam[t + 1], body, G, W, zx, zu, zl, True)
         theta[0] += G[1, 4].imag / EPS_CS
         for i in range(9):
             theta[1 + i] += G[2, i].imag / EPS_CS

@@ -18,8 +18,13 @@ batch.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
+from typing import Any
+
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.extending import overload
 
 from impc.arrays import F64
 
@@ -78,6 +83,33 @@ def step(
         out[i] = x[i] + (h / 6.0) * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
 
 
+def cos_sin(a: Any) -> tuple[Any, Any]:
+    """``(cos a, sin a)``; inside numba kernels, for a complex ``a`` the complex-step form.
+
+    For ``a = r + i b`` the kernels only ever carry a complex-step perturbation (|b| ~ 1e-30
+    times a derivative), where ``cosh b = 1`` and ``sinh b = b`` in float64, so
+    ``cos a = cos r − i b sin r`` and ``sin a = sin r + i b cos r`` exactly to rounding: two
+    real transcendentals instead of the eight of the general complex functions.
+    """
+    return np.cos(a), np.sin(a)
+
+
+@overload(cos_sin, jit_options={"cache": True})
+def _cos_sin_impl(a: Any) -> Callable[[Any], tuple[Any, Any]]:
+    if isinstance(a, types.Complex):
+
+        def impl_c(a: Any) -> tuple[Any, Any]:
+            c, s = math.cos(a.real), math.sin(a.real)
+            return complex(c, -a.imag * s), complex(s, a.imag * c)
+
+        return impl_c
+
+    def impl(a: Any) -> tuple[Any, Any]:
+        return np.cos(a), np.sin(a)
+
+    return impl
+
+
 # Jacobian workspace rows (16 columns): D_s, M, Σ D_s (12 rows each), then the blocks of
 # ∂f/∂x (E: 3 × 5, P: 3 × 3, W: 3 × 3), z_B/m, the stage derivative and the stage state.
 _D, _M, _ACC, _E, _P, _W, _BZ, _K, _XS = 0, 12, 24, 36, 39, 42, 45, 46, 47
@@ -96,8 +128,9 @@ def _blocks(u: F64, inv_mass: float, J: F64, Jinv: F64, g: float, w: F64) -> Non
     z_B/m; ``_K`` f, the same expressions as :func:`derivative` (trigonometry shared).
     """
     x = _XS
-    cf, ct, cp = np.cos(w[x, 3]), np.cos(w[x, 4]), np.cos(w[x, 5])
-    sf, st, sp = np.sin(w[x, 3]), np.sin(w[x, 4]), np.sin(w[x, 5])
+    cf, sf = cos_sin(w[x, 3])
+    ct, st = cos_sin(w[x, 4])
+    cp, sp = cos_sin(w[x, 5])
     p, q, r = w[x, 9], w[x, 10], w[x, 11]
     inv_ct = 1.0 / ct
     tt = st * inv_ct
@@ -248,7 +281,7 @@ def step_jacobians(
 @njit(cache=True, error_model="numpy")
 def rk4_vjp(
     x: F64, u: F64, lam: F64, inv_mass: float, J: F64, Jinv: F64, g: float, h: float,
-    grads: F64, w: F64,
+    grads: F64, w: F64, params: bool = True,
 ) -> None:  # fmt: skip
     """Reverse mode of :func:`step`: the gradients of ``λᵀ F(x, u; m, J)``.
 
@@ -262,6 +295,7 @@ def rk4_vjp(
         grads: (6, 12): out row 0 ``∂/∂x``, row 1 ``[∂/∂u, ∂/∂m]`` (columns 0–3, 4),
             row 2 ``∂/∂J`` (columns 0–8, row-major; J⁻¹ follows J); rows 3–5 scratch.
         w: (4, JAC_ROWS, 16) scratch, one block workspace per RK4 stage.
+        params: also the gradients in m and J (rows 1, column 4, and 2; else left 0).
     """
     c_stage = (0.0, 0.5 * h, 0.5 * h, h)
     b_stage = (h / 6.0, h / 3.0, h / 3.0, h / 6.0)
@@ -296,6 +330,12 @@ def rk4_vjp(
         # B_sᵀ k̄_s and the parameters at X_s: m (through 1/m), J⁻¹ and J
         tz = ws[_BZ, 0] * kb[6] + ws[_BZ, 1] * kb[7] + ws[_BZ, 2] * kb[8]
         ub[0] += tz
+        for j in range(3):
+            ub[1 + j] += Jinv[0, j] * kb[9] + Jinv[1, j] * kb[10] + Jinv[2, j] * kb[11]
+        for i in range(NX):
+            xb[i] += xs[i]
+        if not params:
+            continue
         ub[4] -= inv_mass * u[0] * tz
         p, q, r = ws[_XS, 9], ws[_XS, 10], ws[_XS, 11]
         jw0 = J[0, 0] * p + J[0, 1] * q + J[0, 2] * r
@@ -306,7 +346,6 @@ def rk4_vjp(
         m2 = u[3] - (p * jw1 - q * jw0)
         for j in range(3):
             mb[j] = Jinv[0, j] * kb[9] + Jinv[1, j] * kb[10] + Jinv[2, j] * kb[11]
-            ub[1 + j] += mb[j]
             mb[3 + 3 * j] += kb[9 + j] * m0
             mb[4 + 3 * j] += kb[9 + j] * m1
             mb[5 + 3 * j] += kb[9 + j] * m2
@@ -316,8 +355,8 @@ def rk4_vjp(
             jb[j] += c0 * om
             jb[3 + j] += c1 * om
             jb[6 + j] += c2 * om
-        for i in range(NX):
-            xb[i] += xs[i]
+    if not params:
+        return
     for a in range(3):  # J̄ -= J⁻ᵀ (J⁻¹)̄ J⁻ᵀ
         for b in range(3):
             for i in range(3):
