@@ -15,6 +15,7 @@ _NUMBA_SOURCES = (
     "control/ilqr/numba_riccati.py",
     "control/ilqr/numba_settings.py",
     "control/ilqr/numba_backend.py",
+    "control/ilqr/numba_adjoint.py",
     "estimation/strapdown_fast.py",
 )
 
