@@ -41,12 +41,13 @@ NX, NU, NV = 12, 4, 16
 EPS_CS = 1e-30  # complex step: Im f(x + iε d) / ε = f'(x) d to rounding
 _LIVE = (3, 4, 5, 9, 10, 11, 12, 13, 14, 15)  # ν columns F depends on non-linearly
 Body = tuple[float, F64, F64, float, float]
+C128 = npt.NDArray[np.complex128]
 
 
 @njit(cache=True, error_model="numpy")
 def _cs_vjp(
-    x: F64, u: F64, dx: F64, du: F64, lam: F64, dlam: F64, body: Body, G: F64, W: F64,
-    zx: F64, zu: F64, zl: F64, params: bool,
+    x: F64, u: F64, dx: F64, du: F64, lam: F64, dlam: F64, body: Body, G: C128, W: C128,
+    zx: C128, zu: C128, zl: C128, params: bool,
 ) -> None:  # fmt: skip
     """:func:`rk4_vjp` at ``(x + iε dx, u + iε du)`` with weight ``λ + iε δλ`` into G (complex)."""
     inv_mass, J, Jinv, g, h = body
@@ -241,6 +242,11 @@ def _np(t: Tensor) -> F64:
     return out
 
 
+def _i8(t: Tensor) -> I8:
+    out: I8 = t.detach().contiguous().numpy()
+    return out
+
+
 def adjoint_arrays(
     problem: Problem, x: Tensor, v: Tensor, side: Tensor, grad_x: Tensor, grad_v: Tensor,
     exact_hessian: bool,
@@ -253,7 +259,7 @@ def adjoint_arrays(
     N, Bn = v.shape[0], v.shape[1]
     body = problem.body
     data = (
-        _np(x), _np(v), _np(side), _np(problem.C), _np(problem.c), _np(problem.nu_ref),
+        _np(x), _np(v), _i8(side), _np(problem.C), _np(problem.c), _np(problem.nu_ref),
         _np(problem.C_N), _np(problem.c_N), _np(problem.x_ref_N), _np(problem.mix),
         _np(grad_x), _np(grad_v),
     )  # fmt: skip

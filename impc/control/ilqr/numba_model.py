@@ -23,6 +23,7 @@ from collections.abc import Callable
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 from numba import njit, types
 from numba.extending import overload
 
@@ -31,6 +32,7 @@ from impc.arrays import F64
 NX = 12
 NU = 4
 NV = 16
+Num = npt.NDArray[Any]  # float64, or complex128 for the complex step (rk4_vjp)
 
 
 @njit(cache=True, error_model="numpy")
@@ -94,7 +96,7 @@ def cos_sin(a: Any) -> tuple[Any, Any]:
     return np.cos(a), np.sin(a)
 
 
-@overload(cos_sin, jit_options={"cache": True})
+@overload(cos_sin, jit_options={"cache": True})  # type: ignore[typeddict-unknown-key]
 def _cos_sin_impl(a: Any) -> Callable[[Any], tuple[Any, Any]]:
     if isinstance(a, types.Complex):
 
@@ -280,8 +282,8 @@ def step_jacobians(
 
 @njit(cache=True, error_model="numpy")
 def rk4_vjp(
-    x: F64, u: F64, lam: F64, inv_mass: float, J: F64, Jinv: F64, g: float, h: float,
-    grads: F64, w: F64, params: bool = True,
+    x: Num, u: Num, lam: Num, inv_mass: float, J: F64, Jinv: F64, g: float, h: float,
+    grads: Num, w: Num, params: bool = True,
 ) -> None:  # fmt: skip
     """Reverse mode of :func:`step`: the gradients of ``λᵀ F(x, u; m, J)``.
 
