@@ -315,7 +315,10 @@ def implicit_vjp_numba(
         out[3] = G + G.mT
     if needs[5] or needs[6]:
         C = problem.C.transpose(0, 1)  # (B|1, N|1, 16, 16), symmetric
-        Ca = (C @ a.unsqueeze(-1)).squeeze(-1)
+        if C.shape[0] == 1 and C.shape[1] == 1:  # one weight: one GEMM, no broadcast copy
+            Ca = a @ C[0, 0]
+        else:
+            Ca = (C @ a.unsqueeze(-1)).squeeze(-1)
         out[5] = -Ca[..., :NX] if needs[5] else None
         out[6] = -(Ca[..., NX:] @ torch.linalg.inv(M)) if needs[6] else None
     if needs[7]:
