@@ -5,8 +5,8 @@ Two implementations of the same solve phase (:class:`IlqrBackend`):
 - ``"torch"``: :func:`torch_backend.torch_solve`, batched torch on any dtype and device, the
   reference; every :class:`~impc.control.settings.GradMode` differentiates its iterates.
 - ``"numba"``: :func:`numba_backend.numba_solve`, one ``@njit`` kernel per problem (float64,
-  CPU); gradients only through ``GradMode.IMPLICIT``, whose adjoint runs in torch on the
-  numba solution.
+  CPU); gradients only through ``GradMode.IMPLICIT``, whose adjoint runs in numba too
+  (:mod:`.numba_adjoint`).
 
 :func:`select_backend` is the one rule that picks between them. Where the two differ is
 listed in :data:`DIFFERENCES`, one test each in ``tests/unit/control/test_backends.py``.

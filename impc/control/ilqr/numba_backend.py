@@ -13,9 +13,9 @@ batch equals it solved alone, bit for bit, on any thread.
 Where it differs from the torch solver (never in converged operation) is listed once, in
 :data:`impc.control.ilqr.backend.DIFFERENCES`.
 
-Only the solve phase lives here; gradients stay in torch (``ImplicitMPC`` takes
-:func:`numba_solve` as its solver and runs the implicit adjoint of
-:mod:`impc.control.gradients` on this solve's result).
+Only the solve phase lives here; after it ``ImplicitMPC`` differentiates by the numba
+adjoint of :mod:`.numba_adjoint` (the torch one of :mod:`impc.control.gradients` is its
+reference).
 """
 
 from __future__ import annotations
