@@ -65,6 +65,7 @@ class ImuDenoiser(nn.Module):
         dtype = getattr(torch, config.dtype) if dtype is None else dtype
         self.register_buffer("out_scale", torch.tensor(scale, dtype=dtype))
         self.to(dtype)
+        self.dtype: torch.dtype = dtype
 
     def windows(self, imu: Tensor) -> Tensor:
         """Normalised causal windows (..., n, 6W) of raw samples (..., n, 6)."""
@@ -81,7 +82,7 @@ class ImuDenoiser(nn.Module):
         """Correct raw samples ``imu`` (..., n, 6) [gyro rad/s, accel m/s²].
 
         The network runs in its own dtype; the correction is added in ``imu``'s."""
-        return self.correct(imu, self.windows(imu.to(self.out_scale.dtype)))
+        return self.correct(imu, self.windows(imu.to(self.dtype)))
 
     def correct(self, imu: Tensor, windows: Tensor) -> Denoised:
         """Correct samples ``imu`` (..., 6) given their normalised windows (..., 6W)."""

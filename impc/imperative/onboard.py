@@ -65,7 +65,7 @@ class DenoisedStrapdown:
         seq = np.concatenate((self._history, raw), 1)  # (B, W-1+n, 6)
         with torch.inference_mode():
             # Only the n new samples' windows (the network's own windowing would build all).
-            seq_t = torch.from_numpy(seq).to(self.net.out_scale.dtype)
+            seq_t = torch.from_numpy(seq).to(self.net.dtype)
             wins = self.net.windows(seq_t)[:, W - 1 :]  # (B, n, 6W)
             fixed = self.net.correct(torch.from_numpy(raw), wins).imu.numpy()
         self._history = seq[:, seq.shape[1] - (W - 1) :]

@@ -92,9 +92,11 @@ def corrected_imu(state: TrainState, data: StepData, batch: StepData | None = No
         out: Tensor = net(data.imu).imu
         return out
     F, n_max = data.imu.shape[:2]
-    flat = (batch.flight[:, None] * n_max + batch.sample_index).reshape(-1).unique()
+    flat = torch.unique_consecutive(
+        (batch.flight[:, None] * n_max + batch.sample_index).reshape(-1).sort().values
+    )
     raw = data.imu.reshape(F * n_max, 6)
-    windows = net.windows(data.imu.to(net.out_scale.dtype)).reshape(F * n_max, -1)
+    windows = net.windows(data.imu.to(net.dtype)).reshape(F * n_max, -1)
     fixed = net.correct(raw[flat], windows[flat]).imu
     return raw.index_copy(0, flat, fixed).reshape(F, n_max, 6)
 
