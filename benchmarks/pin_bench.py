@@ -45,6 +45,8 @@ def smoke_workdir(work: Path, trainer: dict[str, Any] | None = None) -> Path:
     (work / "scenarios" / "tilt_short.yaml").write_text(yaml.safe_dump(scen))
     p = yaml.safe_load((ROOT / "pipeline" / "params-smoke.yaml").read_text())
     p["paths"] |= {"scenarios_dir": "scenarios", "sim_dir": "sim", "models_dir": "models"}
+    if p["paths"].get("vehicle_file"):  # the repository's vehicle, not one beside the work
+        p["paths"]["vehicle_file"] = str(ROOT / p["paths"]["vehicle_file"])
     p["generate"]["train"] = {"scenarios": ["tilt_short"], "flights_per_scenario": 2}
     p["generate"]["test"] = {"scenarios": ["tilt_short"], "flights_per_scenario": 1}
     if trainer:

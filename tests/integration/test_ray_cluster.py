@@ -136,6 +136,7 @@ def _params(work: Path, tag: str, executor: dict[str, Any]) -> Path:
     data = yaml.safe_load((ROOT / "pipeline" / "params-smoke.yaml").read_text())
     data["paths"] |= {"scenarios_dir": "scenarios", "sim_dir": f"sim_{tag}",
                       "models_dir": "models", "reports_dir": f"reports_{tag}"}  # fmt: skip
+    data["paths"]["vehicle_file"] = str(ROOT / data["paths"]["vehicle_file"])  # run from work/
     data["generate"]["batch_size"] = 2  # 5 flights: 3 shards
     data["eval"] |= {"variants": ["imu_mpc"], "seeds_per_cell": 1, "batch_size": 3}  # 3 shards
     data["executor"] = executor
