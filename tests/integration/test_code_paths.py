@@ -92,10 +92,13 @@ def test_what_stays_bitwise_equal_and_what_needs_the_pin(
     # train and the PPO network (torch): numpy's path does not matter ...
     assert runs["numpy_baseline"]["train_weights"] == pinned["train_weights"]
     assert runs["numpy_baseline"]["ppo_forward"] == pinned["ppo_forward"]
-    # ... ATen's kernel set does: its vectorised and scalar kernels round differently,
-    # so ATEN_CPU_CAPABILITY is pinned (AVX2, which every machine of the class has).
+    # ... ATen's kernel set does for the PPO network: its vectorised and scalar kernels round
+    # differently, so ATEN_CPU_CAPABILITY is pinned (AVX2, which every machine of the class
+    # has). The replay training no longer reaches such a kernel: since the rigid-body step
+    # inverts the one 3x3 inertia instead of a batched solve per state, its weights are the
+    # same bytes on both kernel sets (they differed by 1 ulp of inertia before).
     aten = runs["aten_default"]
-    assert aten["train_weights"] != pinned["train_weights"]
+    assert aten["train_weights"] == pinned["train_weights"]
     assert aten["ppo_forward"] != pinned["ppo_forward"]
     # The differences are rounding, far below what the tables print (3 decimals).
     a, b = np.asarray(aten["ppo_actions"]), np.asarray(pinned["ppo_actions"])
