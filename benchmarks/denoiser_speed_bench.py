@@ -62,18 +62,16 @@ def main() -> None:
     old = TrainerConfig(variant="imu_plus", iterations=args.baseline_iterations,
                         steps_per_batch=0, lr_network=1e-3,
                         denoiser=DenoiserConfig(dtype="float64"))  # fmt: skip
-    rows = []
+    per_its = []
     for name, cfg in (("previous (float64, all steps, lr 1e-3)", old),
                       ("today (float32, 4,096 steps, lr 2e-3)", new)):  # fmt: skip
         per_it, ratio = _run(data, test, cfg)
-        rows.append((name, per_it, ratio, cfg.iterations))
+        per_its.append(per_it)
         print(f"{name}: {per_it * 1e3:.1f} ms/iteration over {cfg.iterations} iterations, "
               f"400 iterations {per_it * 400:.1f} s, held-out attitude RMSE / classic {ratio:.4f}"
               + ("" if cfg.iterations == 400 else " (ratio of a shortened run)"))  # fmt: skip
-        load = os.getloadavg()[0]
-        print(f"  load after: {load:.1f}")
-    speedup = rows[0][1] / rows[1][1]
-    print(f"speed-up per iteration (previous / today): {speedup:.1f}x")
+        print(f"  load after: {os.getloadavg()[0]:.1f}")
+    print(f"speed-up per iteration (previous / today): {per_its[0] / per_its[1]:.1f}x")
 
 
 if __name__ == "__main__":
