@@ -7,9 +7,11 @@ numba's cache folder, so the CLI, the stages and every library module get the pi
 otherwise choose machine code per host CPU at run time (numba compiles for the host; ATen
 takes AVX-512 kernels on a Zen 4; numpy 2.x has AVX-512 float64 exp/log/sin; OpenBLAS and
 MKL pick GEMM kernels per core type), and torch's reductions split their work by the
-thread count. Each pin fixes one choice to the x86-64-v3 (AVX2 + FMA) level that every
-AMD EPYC and every Intel Xeon since Haswell runs, so the same params give the same bytes
-on any such machine. A variable the user has set wins over the pin.
+thread count. Each code-path pin fixes one choice to the x86-64-v3 (AVX2 + FMA) level
+that every AMD EPYC and every Intel Xeon since Haswell runs, so the same params give the
+same bytes on any such machine. One more variable, ``OMP_WAIT_POLICY``, decides only how
+idle OpenMP threads wait (it moves no byte); it is set here because it too must be set
+before torch loads. A variable the user has set wins over the pin.
 
 Opt out of the pins (native code paths, outputs that may differ from machine to machine)
 with ``IMPC_PIN_CPU=0`` in the environment.
@@ -54,6 +56,10 @@ PINS: dict[str, str] = {
     "OPENBLAS_NUM_THREADS": str(PINNED_THREADS),
     # polars (tables, group-by means): its thread pool splits float aggregations.
     "POLARS_MAX_THREADS": str(PINNED_THREADS),
+    # Not a numerics pin: how torch's idle OpenMP threads wait (sleep, not spin). It moves no
+    # byte; on cores shared with another process spinning threads made training iterations
+    # 13-20x slower (benchmarks/omp_wait_bench.py, benchmarks/RESULTS.md).
+    "OMP_WAIT_POLICY": "PASSIVE",
 }
 
 #: Libraries that read their pins once, when they are imported (or first used).
