@@ -34,6 +34,7 @@ import stable_baselines3
 import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
+from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.policies import ActorCriticPolicy
 from torch import Tensor
 
@@ -188,8 +189,12 @@ def model_policy(model: PPO | ActorCriticPolicy) -> Policy:
 
 
 def build_model(config: PPOTrainConfig, env: HoverVecEnv) -> PPO:
-    """An untrained, seeded SB3 PPO on ``env`` with the config's hyper-parameters."""
-    return PPO(
+    """An untrained, seeded SB3 PPO on ``env`` with the config's hyper-parameters.
+
+    Its logger writes nowhere: SB3's default (``verbose=0``) still creates an empty
+    ``SB3-<date-time>`` folder in the temporary directory at every ``learn``.
+    """
+    model = PPO(
         "MlpPolicy",
         env,
         learning_rate=config.learning_rate,
@@ -207,6 +212,8 @@ def build_model(config: PPOTrainConfig, env: HoverVecEnv) -> PPO:
         device="cpu",
         verbose=0,
     )
+    model.set_logger(Logger(folder=None, output_formats=[]))
+    return model
 
 
 def _write_curve(rows: list[dict[str, float]], csv_path: Path, png_path: Path, mark: int) -> None:

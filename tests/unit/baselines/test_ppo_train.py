@@ -172,3 +172,16 @@ def test_random_policy_seeded_and_config_strict() -> None:
         PPOTrainConfig(total_steps=10)  # type: ignore[call-arg]
     with pytest.raises(ValidationError):
         PPOTrainConfig.model_validate({"env": {"max_wind_m_s": -1.0}})
+
+
+def test_training_leaves_no_sb3_log_folder_in_the_temporary_directory(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import tempfile
+
+    scratch = tmp_path / "tmp"
+    scratch.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(scratch))
+    result = train_ppo(TINY, tmp_path / "model", progress=False)
+    assert result.env_steps >= TINY.total_timesteps
+    assert [p.name for p in scratch.iterdir() if p.name.startswith("SB3-")] == []
