@@ -151,7 +151,8 @@ train_ppo:                # `impc-pipeline train-ppo`: RL baseline on the simula
 eval:
   seed: 4242
   seeds_per_cell: 10
-  variants: [imu_mpc, imu_plus_mpc, imu_mpc_plus, impc, ppo]
+  # the paper's rows, then the AHRS filters with the same MPC (docs/ESTIMATORS.md)
+  variants: [imu_mpc, imu_plus_mpc, imu_mpc_plus, impc, ppo, madgwick_mpc, mahony_mpc, fusion_mpc]
   mass_factor: 1.5        # the initial guess IMU+MPC and IMU+ +MPC fly with
   inertia_factor: 1.5
   initial_cells: [tilt_10, tilt_15, tilt_20]

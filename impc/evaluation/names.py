@@ -13,6 +13,9 @@ class Variant(StrEnum):
     IMU_MPC_PLUS = "imu_mpc_plus"
     IMPC = "impc"
     PPO = "ppo"
+    MADGWICK_MPC = "madgwick_mpc"
+    MAHONY_MPC = "mahony_mpc"
+    FUSION_MPC = "fusion_mpc"
 
 
 # Which trained model (models_dir/<name>) each variant needs.
@@ -22,7 +25,17 @@ MODEL_OF: dict[Variant, str | None] = {
     Variant.IMU_MPC_PLUS: "mpc_plus",
     Variant.IMPC: "impc",
     Variant.PPO: "ppo",
+    Variant.MADGWICK_MPC: None,
+    Variant.MAHONY_MPC: None,
+    Variant.FUSION_MPC: None,
+}
+
+# The attitude filter (impc.estimation.ahrs.FilterKind value) of each AHRS variant.
+AHRS_FILTER_OF: dict[Variant, str] = {
+    Variant.MADGWICK_MPC: "madgwick",
+    Variant.MAHONY_MPC: "mahony",
+    Variant.FUSION_MPC: "fusion",
 }
 
 
-__all__ = ["MODEL_OF", "Variant"]
+__all__ = ["AHRS_FILTER_OF", "MODEL_OF", "Variant"]

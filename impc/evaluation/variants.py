@@ -7,6 +7,13 @@
 | ``imu_mpc_plus`` (IMU+MPC⁺) | classic strapdown integrator | learned (``models/mpc_plus``) |
 | ``impc`` (iMPC) | denoiser learned jointly (``models/impc``) | learned jointly (``models/impc``) |
 | ``ppo`` (RL) | classic strapdown integrator | — (policy in ``models/ppo``) |
+| ``madgwick_mpc`` (Madgwick+MPC) | Madgwick filter (PyPI ``ahrs``) | initial guess |
+| ``mahony_mpc`` (Mahony+MPC) | Mahony filter (PyPI ``ahrs``) | initial guess |
+| ``fusion_mpc`` (Fusion+MPC) | x-io Fusion AHRS (PyPI ``imufusion``) | initial guess |
+
+The three AHRS rows are IMU+MPC with another attitude source (``impc.estimation.ahrs``: the
+filter's attitude, the gyro's rate, velocity from the accelerometer rotated by the filter's
+attitude), at the library defaults of :class:`~impc.estimation.ahrs.AhrsConfig`.
 """
 
 from __future__ import annotations
@@ -21,7 +28,7 @@ from impc.control.closed_loop import MPCController
 from impc.control.mpc import MPCConfig
 from impc.dynamics.vehicle import VehicleParams
 from impc.errors import ImpcError
-from impc.evaluation.names import MODEL_OF, Variant
+from impc.evaluation.names import AHRS_FILTER_OF, MODEL_OF, Variant
 from impc.sim.simulator import Controller, EstimatorFactory
 
 LEARNED_PARAMS_FILE = "learned_params.json"
@@ -76,6 +83,13 @@ def learned_estimator(folder: Path) -> EstimatorFactory:
     return load_denoised_estimator(folder)
 
 
+def ahrs_estimator(variant: Variant) -> EstimatorFactory:
+    """The attitude-filter estimator of an AHRS variant (library-default gains)."""
+    from impc.estimation.ahrs import FilterKind, filter_estimator
+
+    return filter_estimator(FilterKind(AHRS_FILTER_OF[variant]))
+
+
 def load(variant: Variant, models_dir: Path, guess: VehicleParams, mpc: MPCConfig) -> Flyable:
     """Build ``variant`` from ``models_dir``; ``guess`` is the initial-guess vehicle."""
     folder = model_dir(models_dir, variant)
@@ -92,7 +106,17 @@ def load(variant: Variant, models_dir: Path, guess: VehicleParams, mpc: MPCConfi
     if variant in (Variant.IMU_PLUS_MPC, Variant.IMPC):
         assert folder is not None
         estimator = learned_estimator(folder)
+    if variant in AHRS_FILTER_OF:
+        estimator = ahrs_estimator(variant)
     return Flyable(variant, lambda: MPCController(believed, mpc), estimator, believed)
 
 
-__all__ = ["MODEL_OF", "Flyable", "Variant", "learned_vehicle", "load", "model_dir"]
+__all__ = [
+    "MODEL_OF",
+    "Flyable",
+    "Variant",
+    "ahrs_estimator",
+    "learned_vehicle",
+    "load",
+    "model_dir",
+]

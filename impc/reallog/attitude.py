@@ -6,7 +6,10 @@ is held out; the gyro samples of that segment are integrated (the strapdown sche
 ground-truth attitude at the segment's start, in one window over the whole segment as the
 simulated evaluation integrates a whole flight from its initial state, and the RMS over the
 segment's samples of the angle between integrated and true attitude (slerped at the sample
-times) is the RMSE (rad). *Before*: the raw gyro; *after*: the denoised gyro.
+times) is the RMSE (rad). *Before*: the raw gyro; *after*: the denoised gyro. Beside them
+(``heldout_ahrs_rmse_rad``): the Madgwick, Mahony and Fusion filters
+(:mod:`impc.estimation.ahrs`, library-default gains) over the same raw samples from the same
+true attitude.
 
 **Training** (:func:`train_supervised`): the denoiser (:class:`ImuDenoiser`) is fitted on
 the training part only, supervised like ``imu_plus``: for consecutive windows of
@@ -25,6 +28,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from impc.estimation.ahrs import FilterKind, filter_rotations
 from impc.estimation.preintegration import rotation_error
 from impc.estimation.strapdown import integrate
 from impc.imperative.denoiser import ImuDenoiser
@@ -80,11 +84,26 @@ def attitude_rmse(tt: TruthTrack, imu: Tensor, start: int, stop: int) -> float:
         dt = tt.track.dt_s[start:stop]
         zeros = torch.zeros(3, dtype=g.dtype)
         R, _, _ = integrate(g, torch.zeros_like(g), dt, tt.R_true[start - 1], zeros, zeros)
-        e = rotation_error(R[1:], tt.R_true[start:stop]).norm(dim=-1)
+    return _rmse(tt, R[1:], start, stop)
+
+
+def _rmse(tt: TruthTrack, R: Tensor, start: int, stop: int) -> float:
+    """RMS angle (rad) of ``R`` (stop − start, 3, 3) against the truth at ``start:stop``."""
+    with torch.no_grad():
+        e = rotation_error(R, tt.R_true[start:stop]).norm(dim=-1)
         ok = tt.valid[start:stop] & tt.valid[start - 1]
     if not bool(ok.any()):
         return math.nan
     return float(e[ok].pow(2).mean().sqrt())
+
+
+def filter_rmse(tt: TruthTrack, kind: FilterKind, start: int, stop: int) -> float:
+    """RMSE (rad) of the attitude filter ``kind`` (library-default gains) run over the raw
+    ``[start, stop)`` samples from the true attitude before ``start`` (as :func:`attitude_rmse`)."""
+    imu = tt.track.imu.numpy()
+    R = filter_rotations(kind, tt.R_true[start - 1].numpy(), imu[start:stop, :3],
+                         imu[start:stop, 3:6], tt.track.dt_s[start:stop].numpy())  # fmt: skip
+    return _rmse(tt, torch.from_numpy(R), start, stop)
 
 
 def train_supervised(
@@ -139,6 +158,7 @@ def attitude_report(tt: TruthTrack, den: ImuDenoiser | None) -> dict[str, object
         "heldout_samples": n - tt.split,
         "heldout_rmse_rad": {"before": attitude_rmse(tt, raw, tt.split, n),
                              "after": attitude_rmse(tt, fixed, tt.split, n)},
+        "heldout_ahrs_rmse_rad": {k.value: filter_rmse(tt, k, tt.split, n) for k in FilterKind},
         "train_rmse_rad": {"before": attitude_rmse(tt, raw, first, tt.split),
                            "after": attitude_rmse(tt, fixed, first, tt.split)},
     }  # fmt: skip
@@ -149,6 +169,7 @@ __all__ = [
     "TruthTrack",
     "attitude_report",
     "attitude_rmse",
+    "filter_rmse",
     "train_supervised",
     "truth_track",
 ]

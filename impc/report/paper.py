@@ -19,6 +19,9 @@ VARIANT_LABELS: Final = {
     "imu_mpc_plus": "IMU+MPC⁺",
     "impc": "iMPC",
     "ppo": "RL (PPO)",
+    "madgwick_mpc": "Madgwick+MPC",
+    "mahony_mpc": "Mahony+MPC",
+    "fusion_mpc": "Fusion+MPC",
 }
 
 # Table 1: {variant: {initial_deg: (ST s, RMSE deg, SSE deg, IMU 1e-3 rad)}}

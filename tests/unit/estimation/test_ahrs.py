@@ -11,7 +11,7 @@ from ahrs.filters import Madgwick, Mahony
 
 from impc.arrays import F64
 from impc.control.pd import PDAttitudeController
-from impc.dynamics.rotation import euler_to_matrix, so3_exp, so3_log
+from impc.dynamics.rotation import euler_to_matrix, quat_to_matrix, so3_exp, so3_log
 from impc.dynamics.state import GRAVITY_M_S2
 from impc.dynamics.vehicle import VehicleParams
 from impc.estimation.ahrs import (
@@ -26,6 +26,7 @@ from impc.estimation.ahrs import (
     MahonyConfig,
     filter_rotations,
     make_filter,
+    matrix_of,
     quat_of,
 )
 from impc.estimation.strapdown_fast import FastStrapdown
@@ -51,7 +52,7 @@ def _angle(R_a: F64, R_b: F64) -> F64:
     return so3_log(torch.from_numpy(np.swapaxes(R_a, -1, -2) @ R_b)).norm(dim=-1).numpy()
 
 
-def _R0() -> F64:
+def _start_rot() -> F64:
     euler = torch.tensor([[0.2, -0.1, 0.7], [0.0, 0.3, -1.0]], dtype=torch.float64)
     return euler_to_matrix(euler).numpy()
 
@@ -63,7 +64,7 @@ def test_constant_rate_with_gravity_only_accel_is_the_exact_rotation(
     """2 s at a constant body rate (0.6 rad/s, yawed start): R_n = R_0 Exp(ω t) within
     1e-5 rad (measured ≤ 2.4e-6: first-order integration, Fusion in float32). A conjugated
     quaternion, a world-frame rate or a NED gravity would be off by ≥ 0.1 rad."""
-    R0 = _R0()
+    R0 = _start_rot()
     w = np.array([[0.3, -0.2, 0.5], [0.1, 0.4, -0.3]])
     est = FilteredStrapdown(kind, R0, np.zeros((2, 3)), np.zeros((2, 3)), AhrsConfig(engine=engine))
     R_true = R0.copy()
@@ -87,16 +88,13 @@ def noisy() -> SimResult:
     return fly(specs, PDAttitudeController(truth), truth, SimConfig())
 
 
-def _true_R(res: SimResult) -> F64:
-    q = torch.from_numpy(res.gt_state[:, :, 6:10])
-    from impc.dynamics.rotation import quat_to_matrix
-
-    return quat_to_matrix(q).numpy()  # (B, n_gt, 3, 3)
+def _true_rot(res: SimResult) -> F64:
+    return quat_to_matrix(torch.from_numpy(res.gt_state[:, :, 6:10])).numpy()  # (B, n_gt, 3, 3)
 
 
 def _run(kind: FilterKind, res: SimResult, cfg: AhrsConfig) -> F64:
     """The estimator over a whole recorded flight; attitude after each sample (B, n, 3, 3)."""
-    R = _true_R(res)
+    R = _true_rot(res)
     s0 = res.gt_state[:, 0]
     est = FilteredStrapdown(kind, R[:, 0], s0[:, 3:6], s0[:, 0:3], cfg)
     out = []
@@ -118,11 +116,11 @@ def test_noisy_flight_attitude_rmse_is_bounded(noisy: SimResult, kind: FilterKin
     multirotor's accelerometer reads mostly thrust along body z, not gravity, so the
     accelerometer correction pulls the estimate toward level while the vehicle is tilted
     and accelerating (the gyro alone drifts less over 1.5 s)."""
-    R_true = _true_R(noisy)[:, 1:]
+    R_true = _true_rot(noisy)[:, 1:]
     e = _angle(_run(kind, noisy, AhrsConfig()), R_true)
     rmse = np.sqrt((e**2).mean(-1))
     s0 = noisy.gt_state[:, 0]
-    classic = FastStrapdown(_true_R(noisy)[:, 0], s0[:, 3:6], s0[:, 0:3])
+    classic = FastStrapdown(_true_rot(noisy)[:, 0], s0[:, 3:6], s0[:, 0:3])
     Rc = []
     for k in range(noisy.gyro_rad_s.shape[1]):
         classic.update_block(noisy.gyro_rad_s[:, k : k + 1], noisy.accel_m_s2[:, k : k + 1], DT_S)
@@ -144,8 +142,8 @@ def test_batched_equals_the_library(noisy: SimResult, kind: FilterKind) -> None:
 def test_library_reference_is_the_library_itself() -> None:
     """make_filter(engine=library) steps exactly what Madgwick/Mahony.updateIMU return."""
     rng = np.random.default_rng(1)
-    q0 = quat_of(_R0()[:1])
-    gyro, accel = rng.normal(size=(50, 3)), rng.normal(size=(50, 3)) + [0, 0, 9.8]
+    q0 = quat_of(_start_rot()[:1])
+    gyro, accel = rng.normal(size=(50, 3)), rng.normal(size=(50, 3)) + np.array([0.0, 0.0, 9.8])
     for kind, lib in ((FilterKind.MADGWICK, Madgwick()), (FilterKind.MAHONY, Mahony())):
         filt = make_filter(kind, q0, AhrsConfig(engine=Engine.LIBRARY))
         q = q0[0].copy()
@@ -170,19 +168,20 @@ def _first_order(q0: F64, gyro: F64, dt_s: float) -> F64:
     return q
 
 
-@pytest.mark.parametrize(("kind", "tol"), [(FilterKind.MADGWICK, 1e-12),
-                                            (FilterKind.MAHONY, 1e-12), (FilterKind.FUSION, 3e-6)])  # fmt: skip
+ZERO_GAIN_TOL_RAD = [(FilterKind.MADGWICK, 1e-12), (FilterKind.MAHONY, 1e-12),
+                     (FilterKind.FUSION, 3e-6)]  # fmt: skip
+
+
+@pytest.mark.parametrize(("kind", "tol"), ZERO_GAIN_TOL_RAD)
 def test_zero_gain_is_pure_gyro_integration(noisy: SimResult, kind: FilterKind, tol: float) -> None:
     """Gain 0: the accelerometer is ignored; the attitude is the first-order gyro integration
     to rounding (Fusion: float32), and within 1e-5 rad of the exact strapdown (the scheme's
     own error, O(ω² dt²) per sample; measured 4.4e-6 rad on the 20° tilt flight)."""
-    R0 = _true_R(noisy)[:, 0]
+    R0 = _true_rot(noisy)[:, 0]
     q0 = quat_of(R0)
     filt = make_filter(kind, q0, ZERO_GAIN)
     for k in range(noisy.gyro_rad_s.shape[1]):
         filt.step(noisy.gyro_rad_s[:, k], noisy.accel_m_s2[:, k], DT_S)
-    from impc.estimation.ahrs import matrix_of
-
     ref = matrix_of(_first_order(q0, noisy.gyro_rad_s, DT_S))
     assert _angle(matrix_of(filt.quaternion), ref).max() < tol
     exact = FastStrapdown(R0, np.zeros((3, 3)), np.zeros((3, 3)))
@@ -196,7 +195,7 @@ def test_deterministic_and_batch_independent(noisy: SimResult, kind: FilterKind)
     a = _run(kind, noisy, AhrsConfig())
     b = _run(kind, noisy, AhrsConfig())
     assert a.tobytes() == b.tobytes()
-    R = _true_R(noisy)
+    R = _true_rot(noisy)
     s0 = noisy.gt_state[1:2, 0]
     alone = FilteredStrapdown(kind, R[1:2, 0], s0[:, 3:6], s0[:, 0:3])
     alone.update_block(noisy.gyro_rad_s[1:2], noisy.accel_m_s2[1:2], DT_S)
@@ -205,7 +204,7 @@ def test_deterministic_and_batch_independent(noisy: SimResult, kind: FilterKind)
 
 def test_real_log_path_equals_the_estimator(noisy: SimResult) -> None:
     """filter_rotations (per-sample periods, one flight) gives the estimator's attitudes."""
-    R = _true_R(noisy)
+    R = _true_rot(noisy)
     n = noisy.gyro_rad_s.shape[1]
     for kind in FilterKind:
         got = filter_rotations(kind, R[0, 0], noisy.gyro_rad_s[0], noisy.accel_m_s2[0],
@@ -215,7 +214,7 @@ def test_real_log_path_equals_the_estimator(noisy: SimResult) -> None:
 
 
 def test_bad_shapes_are_errors() -> None:
-    R0 = _R0()
+    R0 = _start_rot()
     with pytest.raises(ValueError, match="R0_wb/v0_w"):
         FilteredStrapdown(FilterKind.MADGWICK, R0, np.zeros((3, 3)), np.zeros((2, 3)))
     est = FilteredStrapdown(FilterKind.MAHONY, R0, np.zeros((2, 3)), np.zeros((2, 3)))
@@ -224,7 +223,7 @@ def test_bad_shapes_are_errors() -> None:
 
 
 def test_batched_filters_hold_their_gains() -> None:
-    q0 = quat_of(_R0())
+    q0 = quat_of(_start_rot())
     assert MadgwickBatch(q0, MadgwickConfig()).beta == 0.033
     m = MahonyBatch(q0, MahonyConfig())
     assert (m.k_p, m.k_i) == (1.0, 0.3)
