@@ -227,3 +227,25 @@ def test_batched_filters_hold_their_gains() -> None:
     assert MadgwickBatch(q0, MadgwickConfig()).beta == 0.033
     m = MahonyBatch(q0, MahonyConfig())
     assert (m.k_p, m.k_i) == (1.0, 0.3)
+
+
+def test_real_log_rmse_is_the_filter_run_from_the_truth(noisy: SimResult) -> None:
+    """train_real's held-out filter RMSE (impc.reallog.attitude.filter_rmse) is the filter
+    run from the true attitude before the split, scored against the truth after it."""
+    from impc.reallog.attitude import TruthTrack, filter_rmse
+    from impc.reallog.steps import ImuTrack
+
+    R = _true_rot(noisy)[0]  # (n_gt, 3, 3); sample k of the IMU is at gt index k + 1
+    n = noisy.gyro_rad_s.shape[1]
+    imu = np.concatenate((noisy.gyro_rad_s[0], noisy.accel_m_s2[0]), -1)
+    track = ImuTrack(noisy.t_imu_ns, torch.from_numpy(imu), torch.full((n,), DT_S))
+    split = 200
+    tt = TruthTrack(track, torch.from_numpy(R[1:]), torch.ones(n, dtype=torch.bool), split)
+    for kind in FilterKind:
+        got = filter_rmse(tt, kind, split, n)
+        Rf = filter_rotations(kind, R[split], noisy.gyro_rad_s[0, split:],
+                              noisy.accel_m_s2[0, split:], np.full(n - split, DT_S))  # fmt: skip
+        want = float(np.sqrt((_angle(Rf, R[split + 1 :]) ** 2).mean()))
+        # the report's angle is rotation_error's first-order sin θ ≈ θ: rel. error θ²/6
+        assert got == pytest.approx(want, rel=2e-5)
+        assert 0 < got < RMSE_BOUND_RAD[kind]
