@@ -39,6 +39,9 @@ def test_sitl_report_and_bytes(ingested_samples: Path, tmp_path: Path) -> None:
     # attitude drifts to 0.76e-3 rad RMS (measured)
     assert att["heldout_s"] == pytest.approx(1.74, abs=0.02)
     assert att["heldout_rmse_rad"]["before"] == pytest.approx(7.58e-4, rel=0.01)
+    # the AHRS filters (library-default gains) from the same attitude, same raw samples
+    measured = {"madgwick": 1.850e-3, "mahony": 1.034e-3, "fusion": 8.97e-4}
+    assert att["heldout_ahrs_rmse_rad"] == pytest.approx(measured, rel=0.01)
     summary = rep["heldout_summary"]
     assert isinstance(summary, dict)
     assert set(summary) == {"initial_guess", "gains", "gains_denoiser_vs_raw_imu",
