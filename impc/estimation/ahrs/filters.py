@@ -43,7 +43,8 @@ def _qmul_pure(q: F64, w: F64) -> F64:
 
 def row_norm(x: F64) -> F64:
     """Row norms of (B, k), (B, 1)."""
-    return np.sqrt(np.sum(x * x, -1, keepdims=True))
+    out: F64 = np.sqrt(np.sum(x * x, -1, keepdims=True))
+    return out
 
 
 def _unit(x: F64, n: F64) -> F64:
