@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 import numpy as np
@@ -249,3 +250,22 @@ def test_real_log_rmse_is_the_filter_run_from_the_truth(noisy: SimResult) -> Non
         # the report's angle is rotation_error's first-order sin θ ≈ θ: rel. error θ²/6
         assert got == pytest.approx(want, rel=2e-5)
         assert 0 < got < RMSE_BOUND_RAD[kind]
+
+
+def test_the_filters_lose_to_thrust_not_to_their_maths(noisy: SimResult) -> None:
+    """The cause of the bounds above, measured: the accelerometer of these flights points
+    4.8-9.2 deg RMS (up to 28 deg) away from the true body-frame vertical; fed the true
+    gravity direction instead (the filters' model), every filter's RMSE falls to under 0.6x
+    its RMSE on the real accelerometer (measured 0.05-0.52x) and under 4e-3 rad."""
+    R = _true_rot(noisy)[:, 1:]
+    up_b = np.einsum("bkji,j->bki", R, np.array([0.0, 0.0, 1.0]))
+    f = noisy.accel_m_s2
+    cos = (f * up_b).sum(-1) / np.linalg.norm(f, axis=-1)
+    off_deg = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+    assert (np.sqrt((off_deg**2).mean(-1)) > 4.0).all()
+    gravity = dataclasses.replace(noisy, accel_m_s2=GRAVITY_M_S2 * up_b)
+    for kind in FilterKind:
+        real = np.sqrt((_angle(_run(kind, noisy, AhrsConfig()), R) ** 2).mean(-1))
+        ideal = np.sqrt((_angle(_run(kind, gravity, AhrsConfig()), R) ** 2).mean(-1))
+        assert (ideal < 0.6 * real).all(), (kind, ideal, real)
+        assert ideal.max() < 4e-3, (kind, ideal)
