@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import tempfile
 import time
 from pathlib import Path
@@ -78,12 +79,15 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=10, help="seeds per cell")
     ap.add_argument("--library-flights", type=int, default=4, help="batch of the engine timing")
     ap.add_argument("--reference", type=Path, default=None, help="metrics.json of a full eval")
+    ap.add_argument("--save", type=Path, default=None, help="copy the AHRS run's report here")
     args = ap.parse_args()
     os.chdir(REPO)
     _engines(args.library_flights)
     with tempfile.TemporaryDirectory() as tmp:
         t_base, _ = _run(BASE, args.seeds, Path(tmp) / "base")
         t_all, metrics = _run(BASE + AHRS, args.seeds, Path(tmp) / "all")
+        if args.save is not None:
+            shutil.copytree(Path(tmp) / "all", args.save, dirs_exist_ok=True)
     print(f"load {os.getloadavg()[0]:.2f}; seeds/cell {args.seeds}")
     print(f"eval wall: {t_base:.1f} s ({BASE}), {t_all:.1f} s (+ {AHRS})")
     names = BASE + AHRS
