@@ -24,6 +24,7 @@ from impc.evaluation.sweep import breaking_speeds, sweep_cells
 from impc.evaluation.variants import load, model_dir
 from impc.io.atomic import atomic_dir
 from impc.report import paper
+from impc.report.estimators import FILTERS, estimator_table, estimator_verdict, verdict_text
 from impc.report.eval_figures import write_figures
 from impc.report.tables import (
     aggregate,
@@ -123,7 +124,11 @@ def run(
     br = breaking_speeds(flights)
     t3 = table3(_learned_reports(paths.models_dir, names))
     check = claims(agg) if {"impc", "imu_mpc"} <= set(names) else pl.DataFrame()
+    estimators = estimator_table(agg, names) if "imu_mpc" in names else pl.DataFrame()
+    verdict = estimator_verdict(agg, names)
     metrics = _metrics(agg, br)
+    if verdict:
+        metrics["attitude_estimation_learned_vs_classic_and_filters"] = verdict
     if not check.is_empty():
         worse = [r["cell"] for r in check.to_dicts() if "NO" in r.values()]
         metrics["claim_impc_no_worse_than_imu_mpc"] = {"cells": check.height, "worse_in": worse}
@@ -136,9 +141,12 @@ def run(
             write_table(t3, out / "table3_learned")
         if not check.is_empty():
             write_table(check, out / "claim_impc_vs_imu_mpc")
+        if not estimators.is_empty():
+            write_table(estimators, out / "estimators")
         figures = write_figures(kept, paths.models_dir, out)
         (out / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True) + "\n")
-        text = _report(t1, t2, br, check, figures, cfg) + (
+        est_text = _estimator_text(estimators, verdict, names)
+        text = _report(t1, t2, br, check, figures, cfg, est_text) + (
             "\n## Table 3: learned mass and inertia (all training flights)\n\n"
             "Per initial attitude (the paper's layout): `python benchmarks/train_table3.py`.\n\n"
             + to_markdown(t3)
@@ -185,6 +193,18 @@ def _claim_text(check: pl.DataFrame) -> str:
     return head + "\n" + to_markdown(check)
 
 
+def _estimator_text(table: pl.DataFrame, verdict: dict[str, dict[str, object]],
+                    names: list[str]) -> str:  # fmt: skip
+    if table.is_empty():
+        return "Not compared: IMU+MPC (the classic IMU) was not evaluated.\n"
+    flown = any(f in names for f in FILTERS)
+    head = (
+        "Onboard attitude-estimation error per cell (1e-3 rad, mean ± std over the seeds "
+        "that kept control; each filter row flies the nominal MPC, docs/ESTIMATORS.md).\n\n"
+    )
+    return head + verdict_text(verdict, flown) + "\n" + to_markdown(table)
+
+
 def _report(
     t1: pl.DataFrame,
     t2: pl.DataFrame,
@@ -192,6 +212,7 @@ def _report(
     check: pl.DataFrame,
     figures: list[tuple[str, str]],
     cfg: EvalConfig,
+    estimators: str,
 ) -> str:
     parts = [
         "# Evaluation report\n",
@@ -202,6 +223,8 @@ def _report(
         "## Table 2: impulse and step wind gusts\n", to_markdown(t2),
         "## The paper's claim: iMPC no worse than IMU+MPC (SSE and ST, every cell)\n",
         _claim_text(check),
+        "## Attitude estimation: the classic IMU, the learned IMU and the AHRS filters\n",
+        estimators,
         "## Wind sweep: speed at which each variant loses control\n",
         f"Paper: iMPC impulse {paper.BREAKING_SPEED_M_S['impulse']['impc']:g} m/s, step "
         f"{paper.BREAKING_SPEED_M_S['step']['impc']:g} m/s; PPO 15 m/s.\n", to_markdown(br),

@@ -47,14 +47,22 @@ def smoke(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return repo
 
 
+def metrics_cells(metrics: dict[str, dict[str, object]], variant: str) -> int:
+    """Cells of ``variant`` in metrics.json (its keys other than the breaking speeds)."""
+    return sum(not k.startswith("breaking_speed_") for k in metrics[variant])
+
+
 def test_smoke_pipeline_produces_the_report(smoke: Path) -> None:
     reports = smoke / "datasets" / "reports"
     for name in ("report.md", "metrics.json", "table1_initial.md", "table2_wind.csv",
-                 "breaking_speeds.md", "fig3_pitch_wind.png"):  # fmt: skip
+                 "breaking_speeds.md", "fig3_pitch_wind.png", "estimators.md"):  # fmt: skip
         assert (reports / name).is_file(), name
     metrics = json.loads((reports / "metrics.json").read_text())
     assert set(metrics) >= {"imu_mpc", "imu_plus_mpc", "imu_mpc_plus", "impc", "ppo"}
     assert metrics["imu_mpc"]["initial_20"]["flights"] == 2
+    verdict = metrics["attitude_estimation_learned_vs_classic_and_filters"]
+    assert set(verdict) == {"imu_plus_mpc", "impc"}
+    assert verdict["impc"]["cells"] == metrics_cells(metrics, "imu_mpc")
     for variant in ("imu_plus", "mpc_plus", "impc", "ppo"):
         assert (smoke / "datasets" / "models" / variant).is_dir()
 
