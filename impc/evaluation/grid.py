@@ -27,11 +27,16 @@ from impc.sim.simulator import fly, rigid_body_plant
 
 @dataclass(frozen=True)
 class Cell:
-    """One cell of a table: a scenario family (``kind``) at one ``level`` (deg or m/s)."""
+    """One cell of a table: a scenario family (``kind``) at one ``level`` (deg or m/s).
+
+    ``seed_index``: the index its flights are seeded by (None: its position in the list
+    flown), so a subset of a grid can repeat the grid's own flights.
+    """
 
     kind: str
     level: float
     scenario: Scenario
+    seed_index: int | None = None
 
 
 def eval_seed(stage_seed: int, cell_index: int, k: int) -> int:
@@ -46,6 +51,10 @@ def with_speed(template: Scenario, speed_m_s: float) -> Scenario:
     return template.model_copy(update={"wind": wind, "name": f"{template.name}@{speed_m_s:g}"})
 
 
+def _seed_index(cell: Cell, position: int) -> int:
+    return position if cell.seed_index is None else cell.seed_index
+
+
 def duration_batches(
     cells: Sequence[Cell], stage_seed: int, seeds_per_cell: int
 ) -> Iterator[tuple[list[int], list[FlightSpec]]]:
@@ -56,7 +65,7 @@ def duration_batches(
         by_duration.setdefault(c.scenario.duration_s, []).append(i)
     for idx in by_duration.values():
         specs = [
-            FlightSpec(cells[i].scenario, eval_seed(stage_seed, i, k))
+            FlightSpec(cells[i].scenario, eval_seed(stage_seed, _seed_index(cells[i], i), k))
             for i in idx
             for k in range(seeds_per_cell)
         ]

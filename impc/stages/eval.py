@@ -18,12 +18,15 @@ from typing import Any
 import polars as pl
 
 from impc.control.mpc import MPCConfig
+from impc.dynamics.vehicle import VehicleParams
 from impc.errors import ConfigError, ImpcError
+from impc.evaluation.belief import fly_belief_sweep, worse_cells
 from impc.evaluation.grid import Cell, fly_cells
 from impc.evaluation.sweep import breaking_speeds, sweep_cells
 from impc.evaluation.variants import load, model_dir
 from impc.io.atomic import atomic_dir
 from impc.report import paper
+from impc.report.belief import belief_table, belief_text, gap_table, gap_text
 from impc.report.estimators import FILTERS, estimator_table, estimator_verdict, verdict_text
 from impc.report.eval_figures import write_figures
 from impc.report.tables import (
@@ -49,7 +52,17 @@ SECTION = "eval"
 def load_config(params: Path, overrides: list[str] | None = None) -> tuple[EvalConfig, Paths]:
     """Section ``eval`` (with overrides) and :class:`Paths` (the vehicle file checked)."""
     cfg, paths = load_stage(EvalConfig, params, SECTION, overrides)
-    load_vehicle(paths.vehicle_file)
+    truth = load_vehicle(paths.vehicle_file).airframe
+    for f in cfg.belief_factors:
+        try:
+            truth.scaled(f, f)
+        except ValueError:
+            raise ConfigError(
+                f"eval.belief_factors: {f:g} x the vehicle's mass cannot hover: it needs "
+                f"{f * truth.mass_kg * truth.gravity_m_s2:.2f} N, the four rotors give "
+                f"{4 * truth.rotor_thrust_max_n:.2f} N",
+                params,
+            ) from None
     if cfg.sweep.speeds_m_s != sorted(cfg.sweep.speeds_m_s) or not cfg.sweep.speeds_m_s:
         raise ConfigError("eval.sweep.speeds_m_s must be a non-empty increasing list", params)
     return cfg, paths
@@ -92,10 +105,7 @@ def run(
     cells = plan_cells(cfg, paths.scenarios_dir)
     flyables = [load(v, paths.models_dir, guess, MPCConfig()) for v in cfg.variants]
     sim = SimConfig(imu=vehicle.imu)
-    sizes = Counter(c.scenario.duration_s for c in cells)
-    per_variant = sum(
-        len(shard_indices([0] * (n * cfg.seeds_per_cell), cfg.batch_size)) for n in sizes.values()
-    )
+    per_variant = _shards(cells, cfg)
     finished = 0
 
     def shard_done(i: int) -> None:
@@ -125,6 +135,10 @@ def run(
     t3 = table3(_learned_reports(paths.models_dir, names))
     check = claims(agg) if {"impc", "imu_mpc"} <= set(names) else pl.DataFrame()
     estimators = estimator_table(agg, names) if "imu_mpc" in names else pl.DataFrame()
+    worse = worse_cells(check, cells) if not check.is_empty() else []
+    gaps = gap_table(agg, [(c.kind, c.level) for c in worse])
+    sweep = _fly_beliefs(cfg, paths, worse, truth, sim, progress)
+    beliefs, beliefs_md = belief_table(sweep), belief_text(sweep)
     verdict = estimator_verdict(agg, names)
     metrics = _metrics(agg, br)
     if verdict:
@@ -143,10 +157,15 @@ def run(
             write_table(check, out / "claim_impc_vs_imu_mpc")
         if not estimators.is_empty():
             write_table(estimators, out / "estimators")
+        if not gaps.is_empty():
+            write_table(gaps, out / "control_gap")
+        if not beliefs.is_empty():
+            write_table(beliefs, out / "belief_sweep")
         figures = write_figures(kept, paths.models_dir, out)
         (out / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True) + "\n")
         est_text = _estimator_text(estimators, verdict, names)
-        text = _report(t1, t2, br, check, figures, cfg, est_text) + (
+        gap_md = _gap_text(gaps, beliefs, check, cfg) + beliefs_md
+        text = _report(t1, t2, br, check, figures, cfg, est_text, gap_md) + (
             "\n## Table 3: learned mass and inertia (all training flights)\n\n"
             "Per initial attitude (the paper's layout): `python benchmarks/train_table3.py`.\n\n"
             + to_markdown(t3)
@@ -193,6 +212,57 @@ def _claim_text(check: pl.DataFrame) -> str:
     return head + "\n" + to_markdown(check)
 
 
+def _shards(cells: list[Cell], cfg: EvalConfig) -> int:
+    """Shards one variant's flights of ``cells`` are flown in (for the progress bar)."""
+    sizes = Counter(c.scenario.duration_s for c in cells)
+    return sum(
+        len(shard_indices([0] * (n * cfg.seeds_per_cell), cfg.batch_size)) for n in sizes.values()
+    )
+
+
+def _fly_beliefs(
+    cfg: EvalConfig,
+    paths: Paths,
+    cells: list[Cell],
+    truth: VehicleParams,
+    sim: SimConfig,
+    progress: Callable[[str, int, int], None] | None,
+) -> pl.DataFrame:
+    """IMU+MPC at each believed factor in ``cells`` (the flights of ``impc.evaluation.belief``)."""
+    if not cells or not cfg.belief_factors:
+        return pl.DataFrame()
+    done, total = 0, _shards(cells, cfg) * len(cfg.belief_factors)
+
+    def shard_done(_: int) -> None:
+        nonlocal done
+        done += 1
+        if progress is not None:
+            progress("belief sweep", done, total)
+
+    with open_executor(paths.executor) as ex:
+        return fly_belief_sweep(cells, cfg.belief_factors, truth, sim, cfg.seeds_per_cell,
+                                cfg.seed, paths.models_dir, shard_flights=cfg.batch_size,
+                                executor=ex, on_done=shard_done)  # fmt: skip
+
+
+def _gap_text(
+    gaps: pl.DataFrame, beliefs: pl.DataFrame, check: pl.DataFrame, cfg: EvalConfig
+) -> str:
+    if check.is_empty():
+        return "Not measured: iMPC and IMU+MPC were not both evaluated.\n"
+    text = gap_text(gaps)
+    if gaps.is_empty():
+        return text
+    if beliefs.is_empty():
+        return text + "\n" + to_markdown(gaps) + "\nNo belief sweep flown (eval.belief_factors).\n"
+    return (
+        text + "\n" + to_markdown(gaps) + "\nIMU+MPC in the same cells, same seeds, believing "
+        "the mass and inertia at each factor of the truth (the eval's initial guess is "
+        f"{cfg.mass_factor:g} × mass, {cfg.inertia_factor:g} × inertia; iMPC's learned model is "
+        "close to 1 ×, Table 3):\n\n" + to_markdown(beliefs)
+    )
+
+
 def _estimator_text(table: pl.DataFrame, verdict: dict[str, dict[str, object]],
                     names: list[str]) -> str:  # fmt: skip
     if table.is_empty():
@@ -213,6 +283,7 @@ def _report(
     figures: list[tuple[str, str]],
     cfg: EvalConfig,
     estimators: str,
+    gap: str,
 ) -> str:
     parts = [
         "# Evaluation report\n",
@@ -223,6 +294,8 @@ def _report(
         "## Table 2: impulse and step wind gusts\n", to_markdown(t2),
         "## The paper's claim: iMPC no worse than IMU+MPC (SSE and ST, every cell)\n",
         _claim_text(check),
+        "## Where iMPC is worse: the gap's parts and the believed model's gain\n",
+        gap,
         "## Attitude estimation: the classic IMU, the learned IMU and the AHRS filters\n",
         estimators,
         "## Wind sweep: speed at which each variant loses control\n",

@@ -14,7 +14,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TypeVar
 
-from pydantic import BaseModel, Field, PositiveInt, model_validator
+from pydantic import BaseModel, Field, PositiveFloat, PositiveInt, model_validator
 
 from impc.baselines.config import PPOTrainConfig
 from impc.config import StrictConfig, load_section, read_yaml
@@ -232,6 +232,11 @@ class EvalConfig(StrictConfig):
     impulse_cells: list[str] = Field(description="scenarios of Table 2, impulse gusts")
     step_cells: list[str] = Field(description="scenarios of Table 2, step gusts")
     sweep: SweepConfig
+    belief_factors: list[PositiveFloat] = Field(
+        default_factory=list,
+        description="believed mass and inertia (x truth) IMU+MPC is flown with in the cells "
+        "where iMPC is worse (the control gap's cause, docs/EVALUATION.md); empty: not flown",
+    )
 
 
 # --- eval_rotorpy
