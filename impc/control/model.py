@@ -25,6 +25,7 @@ from typing import NamedTuple
 import torch
 from torch import Tensor
 
+from impc.control.memo import LastCall
 from impc.dynamics.state import GRAVITY_M_S2
 
 
@@ -46,14 +47,15 @@ class RigidBody(NamedTuple):
     dt_s: float
 
 
+_inverse = LastCall(torch.linalg.inv)  # the closed loop's inertia is the same at every call
+
+
 def make_rigid_body(
     mass_kg: Tensor, inertia_kgm2: Tensor, dt_s: float, gravity_m_s2: float = GRAVITY_M_S2
 ) -> RigidBody:
     """Build a :class:`RigidBody` from mass (B,) and inertia (B, 3, 3)."""
     # mass_kg: (B,), inertia_kgm2: (B, 3, 3)
-    return RigidBody(
-        1.0 / mass_kg, inertia_kgm2, torch.linalg.inv(inertia_kgm2), gravity_m_s2, dt_s
-    )
+    return RigidBody(1.0 / mass_kg, inertia_kgm2, _inverse(inertia_kgm2), gravity_m_s2, dt_s)
 
 
 def _matvec(M: Tensor, v: Tensor) -> Tensor:

@@ -139,6 +139,20 @@ def hover_reference(
     return x_ref, u_ref
 
 
+class _Constants(NamedTuple):
+    """What :meth:`MPC.forward` builds from its config alone, for one (dtype, device, B)."""
+
+    config: MPCConfig  # the config they were built from (a replaced config rebuilds them)
+    Q: Tensor
+    p: Tensor
+    Q_N: Tensor
+    p_N: Tensor  # noqa: N815
+    mix: Tensor
+    lower: Tensor
+    upper: Tensor
+    mixer_inverse: Tensor
+
+
 def _check(name: str, t: Tensor, shapes: tuple[tuple[int, ...], ...]) -> None:
     if tuple(t.shape) not in shapes:
         raise ValueError(f"{name}: expected shape one of {list(shapes)}, got {tuple(t.shape)}")
@@ -172,6 +186,10 @@ class MPC(nn.Module):
         self._mixer = mixer_matrix(veh, torch.float64)
         self._v_prev: Tensor | None = None
         self.last_result: SolveResult | None = None
+        # Per (dtype, device): what forward would rebuild from the same constants at every
+        # call (cost matrices, bounds, the mixer's inverse). Same operations on the same
+        # values, so the same bytes; it saves ~0.3 ms of a ~3 ms closed-loop call at B = 4.
+        self._constants: dict[tuple[torch.dtype, torch.device, int], _Constants] = {}
 
     def reset(self) -> None:
         """Forget the warm start (call between independent episodes)."""
@@ -247,19 +265,29 @@ class MPC(nn.Module):
         hx, hu = hover_reference(x_init, mass, N, g)
         if x_ref is None:
             x_ref = hx
-        _check("x_ref", x_ref, ((B, N + 1, 12), (B, N, 12)))
+        else:
+            _check("x_ref", x_ref, ((B, N + 1, 12), (B, N, 12)))
         if u_ref is None:
             u_ref = hu
-        _check("u_ref", u_ref, ((B, N, 4),))
-        Qm = cfg.weights.stage_matrix(dt).to(dev) if Q is None else Q
-        _check("Q", Qm, ((MU_DIM, MU_DIM), (N, MU_DIM, MU_DIM), (B, N, MU_DIM, MU_DIM)))
-        pm = x_init.new_zeros(MU_DIM) if p is None else p
-        _check("p", pm, ((MU_DIM,), (N, MU_DIM), (B, N, MU_DIM)))
-        QN = cfg.weights.terminal_matrix(dt).to(dev) if Q_N is None else Q_N
-        _check("Q_N", QN, ((12, 12), (B, 12, 12)))
-        pN = x_init.new_zeros(12) if p_N is None else p_N
-        _check("p_N", pN, ((12,), (B, 12)))
-        M, lo, hi = self._bounds(B, dt, dev)
+        else:
+            _check("u_ref", u_ref, ((B, N, 4),))
+        k = self._constants_for(B, dt, dev)
+        # The defaults are built here, finite and of the right shape: only the caller's
+        # arguments are checked.
+        Qm, pm, QN, pN = k.Q, k.p, k.Q_N, k.p_N
+        if Q is not None:
+            Qm = Q
+            _check("Q", Qm, ((MU_DIM, MU_DIM), (N, MU_DIM, MU_DIM), (B, N, MU_DIM, MU_DIM)))
+        if p is not None:
+            pm = p
+            _check("p", pm, ((MU_DIM,), (N, MU_DIM), (B, N, MU_DIM)))
+        if Q_N is not None:
+            QN = Q_N
+            _check("Q_N", QN, ((12, 12), (B, 12, 12)))
+        if p_N is not None:
+            pN = p_N
+            _check("p_N", pN, ((12,), (B, 12)))
+        M, lo, hi = k.mix, k.lower, k.upper
         self._check_feasible(mass.detach(), M, lo, hi)
         data = OCPData(
             x_init,
@@ -280,11 +308,31 @@ class MPC(nn.Module):
         if cfg.warm_start:
             self._v_prev = res.v.detach()
         u = to_wrench(v, M)
-        f = to_wrench(u, torch.linalg.inv(self._mixer.to(dtype=dt, device=dev)))
+        f = to_wrench(u, k.mixer_inverse)
         return MPCSolution(
             x.transpose(0, 1), u.transpose(0, 1), f.transpose(0, 1), res.cost, res.converged,
             res.iterations,
         )  # fmt: skip
+
+    def _constants_for(self, B: int, dtype: torch.dtype, device: torch.device) -> _Constants:
+        key = (dtype, device, B)
+        k = self._constants.get(key)
+        if k is None or k.config is not self.config:
+            cfg = self.config
+            M, lo, hi = self._bounds(B, dtype, device)
+            k = _Constants(
+                config=cfg,
+                Q=cfg.weights.stage_matrix(dtype).to(device),
+                p=torch.zeros(MU_DIM, dtype=dtype, device=device),
+                Q_N=cfg.weights.terminal_matrix(dtype).to(device),
+                p_N=torch.zeros(12, dtype=dtype, device=device),
+                mix=M,
+                lower=lo,
+                upper=hi,
+                mixer_inverse=torch.linalg.inv(self._mixer.to(dtype=dtype, device=device)),
+            )
+            self._constants[key] = k
+        return k
 
     def _check_feasible(self, mass: Tensor, M: Tensor, lo: Tensor, hi: Tensor) -> None:
         hover = mass * self.vehicle.gravity_m_s2

@@ -20,6 +20,7 @@ from typing import NamedTuple
 import torch
 from torch import Tensor
 
+from impc.control.memo import LastCall
 from impc.control.model import RigidBody, make_rigid_body, step
 
 
@@ -103,6 +104,14 @@ class Problem(NamedTuple):
         return int(self.C.shape[0])
 
 
+def _solve_mixer(M: Tensor, u: Tensor) -> Tensor:
+    """v with ``M v = u`` over the last axis: u (..., 4) -> (..., 4)."""
+    return torch.linalg.solve(M, u.unsqueeze(-1)).squeeze(-1)
+
+
+_mixer_solve = LastCall(_solve_mixer)  # the hover reference is the same at every call
+
+
 def build_problem(data: OCPData, static: OCPStatic) -> Problem:
     """Transform :class:`OCPData` into the solver's :class:`Problem` (differentiably)."""
     # data.Q: (B, N, 16, 16) -> C: (N, B, 16, 16)
@@ -113,7 +122,7 @@ def build_problem(data: OCPData, static: OCPStatic) -> Problem:
     Qs = 0.5 * (data.Q + data.Q.mT)
     C = 2.0 * (T.mT @ Qs @ T)
     c = data.p @ T
-    v_ref = torch.linalg.solve(M, data.u_ref.unsqueeze(-1)).squeeze(-1)
+    v_ref = _mixer_solve(M, data.u_ref)
     nu_ref = torch.cat((data.x_ref, v_ref), -1)
     body = make_rigid_body(data.mass_kg, data.inertia_kgm2, static.dt_s, static.gravity_m_s2)
     return Problem(
