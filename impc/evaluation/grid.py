@@ -195,13 +195,19 @@ def _rows(
     res: SimResult, b0: int, flyable: Flyable, label: dict[str, Any], extra: list[dict[str, Any]],
     cells: Sequence[Cell], idx: Sequence[int], specs: Sequence[FlightSpec], seeds_per_cell: int,
 ) -> Rows:  # fmt: skip
-    """The rows of one variant's flights ``b0 + j`` (``specs[j]``) of ``res``."""
+    """The rows of one variant's flights ``b0 + j`` (``specs[j]``) of ``res``; the learned
+    IMU's fall-back rate (NaN for a variant without one)."""
     rows: Rows = []
+    n = len(specs)
+    rate = np.full(n, np.nan)
+    if flyable.fallback_rate is not None:
+        rate = flyable.fallback_rate(res.gyro_rad_s[b0 : b0 + n], res.accel_m_s2[b0 : b0 + n])
     for j, f in enumerate(specs):
         c, b = cells[idx[j // seeds_per_cell]], b0 + j
         rows.append({
             **label, "variant": flyable.variant.value, "kind": c.kind, "level": float(c.level),
-            "seed": f.seed, **flight_metrics(res, b).as_dict(), **extra[b],
+            "seed": f.seed, **flight_metrics(res, b).as_dict(),
+            "fallback_rate": float(rate[j]), **extra[b],
         })  # fmt: skip
     return rows
 

@@ -16,6 +16,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from impc.arrays import F64
 from impc.config import problem
 from impc.control.closed_loop import MPCController
 from impc.control.mpc import MPCConfig
@@ -24,17 +25,22 @@ from impc.errors import ImpcError
 from impc.evaluation.names import MODEL_OF, Variant
 from impc.sim.simulator import Controller, EstimatorFactory
 
+FallbackRate = Callable[[F64, F64], F64]
+"""(B, n, 3) gyro and accelerometer of B flights → (B,) mean fall-back weight α."""
+
 LEARNED_PARAMS_FILE = "learned_params.json"
 
 
 @dataclass(frozen=True)
 class Flyable:
-    """A variant ready to fly: a controller factory and an estimator factory."""
+    """A variant ready to fly: a controller factory and an estimator factory, and for a
+    learned IMU with an input envelope the per-flight rate at which it falls back."""
 
     variant: Variant
     make_controller: Callable[[], Controller]
     estimator: EstimatorFactory | None
     believed: VehicleParams | None
+    fallback_rate: FallbackRate | None = None
 
 
 def model_dir(models_dir: Path, variant: Variant) -> Path | None:
@@ -76,6 +82,13 @@ def learned_estimator(folder: Path) -> EstimatorFactory:
     return load_denoised_estimator(folder)
 
 
+def learned_fallback_rate(folder: Path) -> FallbackRate | None:
+    """The fall-back rate of the denoiser saved in ``folder`` (None: it has no envelope)."""
+    from impc.imperative.onboard import load_fallback_rate
+
+    return load_fallback_rate(folder)
+
+
 def load(variant: Variant, models_dir: Path, guess: VehicleParams, mpc: MPCConfig) -> Flyable:
     """Build ``variant`` from ``models_dir``; ``guess`` is the initial-guess vehicle."""
     folder = model_dir(models_dir, variant)
@@ -86,13 +99,15 @@ def load(variant: Variant, models_dir: Path, guess: VehicleParams, mpc: MPCConfi
         return Flyable(variant, lambda: PPOController(folder), None, None)
     believed = guess
     estimator: EstimatorFactory | None = None
+    rate: FallbackRate | None = None
     if variant in (Variant.IMU_MPC_PLUS, Variant.IMPC):
         assert folder is not None
         believed = learned_vehicle(folder, guess)
     if variant in (Variant.IMU_PLUS_MPC, Variant.IMPC):
         assert folder is not None
         estimator = learned_estimator(folder)
-    return Flyable(variant, lambda: MPCController(believed, mpc), estimator, believed)
+        rate = learned_fallback_rate(folder)
+    return Flyable(variant, lambda: MPCController(believed, mpc), estimator, believed, rate)
 
 
-__all__ = ["MODEL_OF", "Flyable", "Variant", "learned_vehicle", "load", "model_dir"]
+__all__ = ["MODEL_OF", "FallbackRate", "Flyable", "Variant", "learned_vehicle", "load", "model_dir"]

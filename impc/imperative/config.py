@@ -138,6 +138,13 @@ class TrainerConfig(StrictConfig):
         description="bilevel: implicit (exact du*/dθ) | first_order (du*/dθ dropped, the "
         "paper's one-step limit; needs on-policy logs, see docs/TRAINING.md)",
     )
+    fallback_ramp: float | None = Field(
+        0.25,
+        gt=0,
+        description="denoiser: record the training windows' envelope; onboard, blend the "
+        "correction to zero from its largest z-score z_max to (1 + ramp) z_max (null: no "
+        "envelope, never fall back; docs/TRAINING.md)",
+    )
     start_rate: StartRateConfig = Field(default_factory=StartRateConfig)
     loss: LossConfig = Field(default_factory=LossConfig)
     denoiser: DenoiserConfig = Field(default_factory=DenoiserConfig)

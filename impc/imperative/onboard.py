@@ -2,12 +2,15 @@
 
 Each 50 Hz control period the simulator hands over the period's raw samples; they are
 corrected by the denoiser over causal windows (the same windows, replicate-padded at the
-flight start, that training used) and integrated by the classic strapdown kernel.
+flight start, that training used) and integrated by the classic strapdown kernel. Where the
+model's ``learned_params.json`` holds an ``input_envelope``, a window outside it blends its
+correction toward zero (:mod:`impc.imperative.envelope`): the classic integration.
 """
 
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -18,10 +21,12 @@ from impc.arrays import F64
 from impc.errors import ImpcError
 from impc.estimation.strapdown_fast import FastStrapdown
 from impc.imperative.denoiser import DenoiserConfig, ImuDenoiser
+from impc.imperative.envelope import InputEnvelope, blend
 from impc.sim.simulator import EstimatorFactory
 
 WEIGHTS_FILE = "weights.safetensors"
 CONFIG_FILE = "config.json"
+LEARNED_FILE = "learned_params.json"
 _PREFIX = "denoiser."
 
 
@@ -43,16 +48,43 @@ def load_denoiser(folder: Path) -> ImuDenoiser:
     return net
 
 
+def load_envelope(folder: Path, net: ImuDenoiser) -> InputEnvelope | None:
+    """The ``input_envelope`` of ``folder``'s ``learned_params.json`` (None: the model has none,
+    trained with ``fallback_ramp: null`` or before the envelope existed)."""
+    path = Path(folder) / LEARNED_FILE
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        msg = f"cannot read the learned parameters ({type(exc).__name__})"
+        raise ImpcError(msg, path) from None
+    env = data.get("input_envelope") if isinstance(data, dict) else None
+    if env is None:
+        return None
+    return InputEnvelope.from_json(env, 6 * net.config.window, path)
+
+
+def fallback_weights(net: ImuDenoiser, envelope: InputEnvelope, imu: F64) -> F64:
+    """Fall-back weight α (B, n) of every sample of whole flights ``imu`` (B, n, 6): the
+    weights :class:`DenoisedStrapdown` applies to the same samples, block by block."""
+    with torch.no_grad():
+        return envelope.weight(net.windows(torch.from_numpy(imu).to(net.dtype))).numpy()
+
+
 class DenoisedStrapdown:
     """Denoise each block of raw samples, then integrate it (numpy in, numpy out).
 
     Args:
         net: the trained denoiser.
         R0_wb, v0_w, p0_w: (B, 3, 3), (B, 3), (B, 3) true initial state.
+        envelope: the training windows' envelope (None: always the network's correction).
     """
 
-    def __init__(self, net: ImuDenoiser, R0_wb: F64, v0_w: F64, p0_w: F64) -> None:
+    def __init__(
+        self, net: ImuDenoiser, R0_wb: F64, v0_w: F64, p0_w: F64,
+        envelope: InputEnvelope | None = None,
+    ) -> None:  # fmt: skip
         self.net = net
+        self.envelope = envelope
         self.inner = FastStrapdown(R0_wb, v0_w, p0_w)
         self._history: F64 | None = None  # (B, W-1, 6) raw samples before the block
 
@@ -67,7 +99,12 @@ class DenoisedStrapdown:
             # Only the n new samples' windows (the network's own windowing would build all).
             seq_t = torch.from_numpy(seq).to(self.net.dtype)
             wins = self.net.windows(seq_t)[:, W - 1 :]  # (B, n, 6W)
-            fixed = self.net.correct(torch.from_numpy(raw), wins).imu.numpy()
+            out = self.net.correct(torch.from_numpy(raw), wins)
+            if self.envelope is None:
+                fixed = out.imu.numpy()
+            else:
+                alpha = self.envelope.weight(wins)
+                fixed = blend(torch.from_numpy(raw), out.correction, alpha).numpy()
         self._history = seq[:, seq.shape[1] - (W - 1) :]
         self.inner.update_block(
             np.ascontiguousarray(fixed[..., :3]), np.ascontiguousarray(fixed[..., 3:]), dt_s
@@ -81,11 +118,34 @@ class DenoisedStrapdown:
 def load_denoised_estimator(folder: Path) -> EstimatorFactory:
     """An estimator factory for the simulator from a trained model folder."""
     net = load_denoiser(folder)
+    envelope = load_envelope(folder, net)
 
     def make(R0: F64, v0: F64, p0: F64) -> DenoisedStrapdown:
-        return DenoisedStrapdown(net, R0, v0, p0)
+        return DenoisedStrapdown(net, R0, v0, p0, envelope)
 
     return make
 
 
-__all__ = ["DenoisedStrapdown", "load_denoised_estimator", "load_denoiser"]
+def load_fallback_rate(folder: Path) -> Callable[[F64, F64], F64] | None:
+    """Per-flight fall-back rate (mean α over a flight's samples) of ``folder``'s model, from
+    the flights' raw IMU; None when the model has no envelope."""
+    net = load_denoiser(folder)
+    envelope = load_envelope(folder, net)
+    if envelope is None:
+        return None
+
+    def rate(gyro: F64, accel: F64) -> F64:
+        alpha = fallback_weights(net, envelope, np.concatenate((gyro, accel), -1))
+        return alpha.mean(-1)
+
+    return rate
+
+
+__all__ = [
+    "DenoisedStrapdown",
+    "fallback_weights",
+    "load_denoised_estimator",
+    "load_denoiser",
+    "load_envelope",
+    "load_fallback_rate",
+]

@@ -12,6 +12,7 @@ import numpy as np
 import torch
 
 from impc.imperative.dataset import StepData
+from impc.imperative.envelope import fit_envelope
 from impc.imperative.trainer import (
     TrainerConfig,
     TrainState,
@@ -65,7 +66,17 @@ def summary(cfg: TrainerConfig, state: TrainState, data: StepData) -> dict[str, 
         "steps": data.n_steps,
         "flights": len(data.names),
         "iterations": state.iteration,
-    }  # fmt: skip
+    } | _envelope(cfg, state, data)  # fmt: skip
+
+
+def _envelope(cfg: TrainerConfig, state: TrainState, data: StepData) -> dict[str, object]:
+    """``input_envelope``: the windows of every sample the network was trained on."""
+    net = state.denoiser
+    if net is None or cfg.fallback_ramp is None:
+        return {}
+    with torch.no_grad():
+        windows = net.windows(data.imu.to(net.dtype))[data.flight[:, None], data.sample_index]
+    return {"input_envelope": fit_envelope(windows, cfg.fallback_ramp).to_json()}
 
 
 __all__ = ["CURVES_FILE", "summary", "tensors", "write_curves"]

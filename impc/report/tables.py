@@ -27,7 +27,21 @@ def aggregate(flights: pl.DataFrame) -> pl.DataFrame:
     for col, _, scale in METRICS:
         kept = pl.col(col).filter(~pl.col("lost_control")) * scale
         aggs += [kept.mean().alias(f"{col}_mean"), kept.std().alias(f"{col}_std")]
+    if FALLBACK in flights.columns:  # over every flight: a lost one fell back or did not
+        aggs.append(pl.col(FALLBACK).mean().alias(f"{FALLBACK}_mean"))
     return flights.group_by("variant", "kind", "level", maintain_order=True).agg(aggs)
+
+
+FALLBACK = "fallback_rate"
+FALLBACK_LABEL = "IMU fall-back (%)"
+
+
+def fallback_percent(cell: dict[str, object] | None) -> str:
+    """The learned IMU's mean fall-back rate in %, one decimal; "" without one (classic)."""
+    v = None if cell is None else cell.get(f"{FALLBACK}_mean")
+    if not isinstance(v, float) or math.isnan(v):
+        return ""
+    return f"{100 * v:.1f}"
 
 
 def plus_minus(mean: float | None, std: float | None) -> str:
@@ -65,6 +79,7 @@ def table1(agg: pl.DataFrame, variants: Sequence[str]) -> pl.DataFrame:
             row["RMSE whole flight (°)"] = (
                 "" if c is None else plus_minus(c["rmse_deg_mean"], c["rmse_deg_std"])  # type: ignore[arg-type]
             )
+            row[FALLBACK_LABEL] = fallback_percent(c)
             out.append(row)
     return pl.DataFrame(out)
 
@@ -87,6 +102,7 @@ def table2(agg: pl.DataFrame, variants: Sequence[str], speeds: Sequence[int]) ->
                     row[f"{kind} {label} paper"] = (
                         "✗" if ref is None else (_paper(ref[i]) if ref else "")
                     )
+                row[f"{kind} {FALLBACK_LABEL}"] = fallback_percent(c)
             out.append(row)
     return pl.DataFrame(out)
 
@@ -154,9 +170,12 @@ def write_table(df: pl.DataFrame, stem: Path) -> None:
 
 
 __all__ = [
+    "FALLBACK",
+    "FALLBACK_LABEL",
     "METRICS",
     "aggregate",
     "claims",
+    "fallback_percent",
     "plus_minus",
     "table1",
     "table2",

@@ -66,7 +66,8 @@ def on_airframe(fl: Flyable, af: Airframe, truth: VehicleParams, mpc: MPCConfig)
     if fl.believed is None:
         return None
     believed = transfer(fl.believed, truth, af.vehicle)
-    return Flyable(fl.variant, lambda: MPCController(believed, mpc), fl.estimator, believed)
+    return Flyable(fl.variant, lambda: MPCController(believed, mpc), fl.estimator, believed,
+                   fl.fallback_rate)  # fmt: skip
 
 
 def _wind_of(f: FlightSpec, dryden_of: dict[str, DrydenSpec], dt_s: float) -> RotorPyWind:

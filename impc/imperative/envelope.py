@@ -1,0 +1,98 @@
+r"""The denoiser's input envelope and the out-of-distribution fall-back to the classic IMU.
+
+Training records, per feature ``j`` of the normalised encoder windows it fed the network
+(:meth:`~impc.imperative.denoiser.ImuDenoiser.windows`, float64), the mean ``μ_j`` and the
+standard deviation ``σ_j``, and the largest per-window score it met,
+``z_max = max_windows max_j |w_j − μ_j| / σ_j``. At run time a window's score ``z`` gives the
+fall-back weight
+
+    α = clip((z − z_max) / (ramp · z_max), 0, 1),
+
+and the corrected sample is ``z_i + (1 − α) c_i``: the network's correction inside the
+envelope (α = 0, the same bytes as without a gate, so every training window and any window
+like them is untouched), the classic integration's raw sample (α = 1) from
+``(1 + ramp) · z_max`` on, a linear ramp between. Deterministic (no sampling, no clock) and
+cheap (a subtraction, a division and a max over the 6W features per sample).
+
+Measured on the default study: the held-out initial-attitude flights stay below ``z_max``
+(α = 0 at every sample); gusts of 15 m/s and more exceed it during the gust (docs/TRAINING.md,
+"Out-of-distribution fall-back").
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch import Tensor
+
+from impc.errors import ImpcError
+
+_STD_FLOOR = 1e-12  # a feature constant over every training window (σ = 0) gates on any change
+
+
+@dataclass(frozen=True)
+class InputEnvelope:
+    """Per-feature mean and std of the training windows, their largest score, the ramp.
+
+    Attributes:
+        mean: (6W,) per-feature mean of the normalised windows.
+        std: (6W,) per-feature standard deviation.
+        z_max: the largest ``max_j |w_j − μ_j| / σ_j`` over the training windows.
+        ramp: the fall-back is full at ``(1 + ramp) · z_max``.
+    """
+
+    mean: tuple[float, ...]
+    std: tuple[float, ...]
+    z_max: float
+    ramp: float
+
+    def score(self, windows: Tensor) -> Tensor:
+        """``max_j |w_j − μ_j| / σ_j`` (...,) of windows (..., 6W), float64."""
+        w = windows.to(torch.float64)
+        mu = torch.tensor(self.mean, dtype=torch.float64)
+        sd = torch.tensor(self.std, dtype=torch.float64).clamp_min(_STD_FLOOR)
+        return ((w - mu) / sd).abs().amax(-1)
+
+    def weight(self, windows: Tensor) -> Tensor:
+        """Fall-back weight α (...,) in [0, 1] of windows (..., 6W): 0 inside, 1 far outside."""
+        width = max(self.ramp * self.z_max, _STD_FLOOR)
+        return ((self.score(windows) - self.z_max) / width).clamp(0.0, 1.0)
+
+    def to_json(self) -> dict[str, Any]:
+        """JSON-safe form (``learned_params.json``'s ``input_envelope``)."""
+        return {"mean": list(self.mean), "std": list(self.std), "z_max": self.z_max,
+                "ramp": self.ramp}  # fmt: skip
+
+    @classmethod
+    def from_json(cls, data: Any, n_features: int, where: Path) -> InputEnvelope:
+        """Parse :meth:`to_json`'s form; ``n_features``: 6W of the network it gates."""
+        try:
+            env = cls(tuple(float(v) for v in data["mean"]), tuple(float(v) for v in data["std"]),
+                      float(data["z_max"]), float(data["ramp"]))  # fmt: skip
+        except (KeyError, TypeError, ValueError) as exc:
+            msg = f"unreadable input_envelope ({type(exc).__name__}: {exc})"
+            raise ImpcError(msg, where) from None
+        if len(env.mean) != n_features or len(env.std) != n_features:
+            raise ImpcError(
+                f"input_envelope has {len(env.mean)} features, the denoiser {n_features}", where
+            )
+        return env
+
+
+def fit_envelope(windows: Tensor, ramp: float) -> InputEnvelope:
+    """The envelope of training windows (N, 6W) (float64 statistics of their values)."""
+    w = windows.detach().to(torch.float64).reshape(-1, windows.shape[-1])
+    mean, std = w.mean(0), w.std(0)
+    env = InputEnvelope(tuple(mean.tolist()), tuple(std.tolist()), 0.0, ramp)
+    return InputEnvelope(env.mean, env.std, float(env.score(w).max()), ramp)
+
+
+def blend(raw: Tensor, correction: Tensor, alpha: Tensor) -> Tensor:
+    """``raw + (1 − α) c`` (..., 6); where α is 0 the bytes of ``raw + c``."""
+    return raw + (1.0 - alpha).to(raw.dtype).unsqueeze(-1) * correction  # 1·c is c exactly
+
+
+__all__ = ["InputEnvelope", "blend", "fit_envelope"]
