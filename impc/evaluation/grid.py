@@ -201,7 +201,8 @@ def _rows(
     n = len(specs)
     rate = np.full(n, np.nan)
     if flyable.fallback_rate is not None:
-        rate = flyable.fallback_rate(res.gyro_rad_s[b0 : b0 + n], res.accel_m_s2[b0 : b0 + n])
+        dt_s = float(np.diff(res.t_imu_ns[:2])[0]) / 1e9 if len(res.t_imu_ns) > 1 else 0.0
+        rate = flyable.fallback_rate(res.gyro_rad_s[b0 : b0 + n], res.accel_m_s2[b0 : b0 + n], dt_s)
     for j, f in enumerate(specs):
         c, b = cells[idx[j // seeds_per_cell]], b0 + j
         rows.append({

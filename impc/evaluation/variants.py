@@ -25,8 +25,9 @@ from impc.errors import ImpcError
 from impc.evaluation.names import MODEL_OF, Variant
 from impc.sim.simulator import Controller, EstimatorFactory
 
-FallbackRate = Callable[[F64, F64], F64]
-"""(B, n, 3) gyro and accelerometer of B flights → (B,) mean fall-back weight α."""
+FallbackRate = Callable[[F64, F64, float], F64]
+"""(B, n, 3) gyro and accelerometer of B flights, the sample period (s) → (B,) mean
+fall-back weight."""
 
 LEARNED_PARAMS_FILE = "learned_params.json"
 

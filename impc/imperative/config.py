@@ -142,8 +142,14 @@ class TrainerConfig(StrictConfig):
         0.25,
         gt=0,
         description="denoiser: record the training windows' envelope; onboard, blend the "
-        "correction to zero from its largest z-score z_max to (1 + ramp) z_max (null: no "
-        "envelope, never fall back; docs/TRAINING.md)",
+        "correction to zero from (1 + margin) z_max (z_max: the windows' largest z-score) to "
+        "(1 + margin + ramp) z_max (null: no envelope, never fall back; docs/TRAINING.md)",
+    )
+    fallback_margin: float = Field(
+        0.25, ge=0, description="denoiser: the fall-back starts at (1 + margin) z_max"
+    )
+    fallback_hold_s: float = Field(
+        1.0, ge=0, description="denoiser: a fall-back decays back to the network over this, s"
     )
     start_rate: StartRateConfig = Field(default_factory=StartRateConfig)
     loss: LossConfig = Field(default_factory=LossConfig)

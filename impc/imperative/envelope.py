@@ -6,17 +6,21 @@ standard deviation ``σ_j``, and the largest per-window score it met,
 ``z_max = max_windows max_j |w_j − μ_j| / σ_j``. At run time a window's score ``z`` gives the
 fall-back weight
 
-    α = clip((z − z_max) / (ramp · z_max), 0, 1),
+    α = clip((z − (1 + margin) · z_max) / (ramp · z_max), 0, 1),
 
-and the corrected sample is ``z_i + (1 − α) c_i``: the network's correction inside the
-envelope (α = 0, the same bytes as without a gate, so every training window and any window
-like them is untouched), the classic integration's raw sample (α = 1) from
-``(1 + ramp) · z_max`` on, a linear ramp between. Deterministic (no sampling, no clock) and
-cheap (a subtraction, a division and a max over the 6W features per sample).
+held for ``hold_s`` after it fell: ``α̃_i = max(α_i, α̃_{i−1} − dt / hold_s)`` (the
+recovery from a gust the network never saw is as foreign to it as the gust, though each of
+its windows may lie inside the per-feature envelope). The corrected sample is
+``z_i + (1 − α̃_i) c_i``: the network's correction inside the envelope and its margin (α̃ = 0,
+the same bytes as without a gate, so every training window and any window like them is
+untouched), the classic integration's raw sample (α̃ = 1) from ``(1 + margin + ramp) · z_max``
+on, a linear ramp between. The margin keeps held-out flights of the trained scenarios (whose
+peaks exceed the training peak by a few percent) ungated. Deterministic (no sampling, no
+clock) and cheap (per sample a subtraction, a division and a max over the 6W features).
 
-Measured on the default study: the held-out initial-attitude flights stay below ``z_max``
-(α = 0 at every sample); gusts of 15 m/s and more exceed it during the gust (docs/TRAINING.md,
-"Out-of-distribution fall-back").
+Measured on the default study (docs/TRAINING.md, "Out-of-distribution fall-back"): the
+held-out initial-attitude flights never reach the margin (α̃ = 0 at every sample); gusts of
+15 m/s and more exceed it during the gust.
 """
 
 from __future__ import annotations
@@ -41,13 +45,17 @@ class InputEnvelope:
         mean: (6W,) per-feature mean of the normalised windows.
         std: (6W,) per-feature standard deviation.
         z_max: the largest ``max_j |w_j − μ_j| / σ_j`` over the training windows.
-        ramp: the fall-back is full at ``(1 + ramp) · z_max``.
+        margin: the fall-back starts at ``(1 + margin) · z_max``...
+        ramp: ...and is full at ``(1 + margin + ramp) · z_max``.
+        hold_s: a fall-back decays back to the network over this time, s (0: at once).
     """
 
     mean: tuple[float, ...]
     std: tuple[float, ...]
     z_max: float
+    margin: float
     ramp: float
+    hold_s: float
 
     def score(self, windows: Tensor) -> Tensor:
         """``max_j |w_j − μ_j| / σ_j`` (...,) of windows (..., 6W), float64."""
@@ -57,21 +65,37 @@ class InputEnvelope:
         return ((w - mu) / sd).abs().amax(-1)
 
     def weight(self, windows: Tensor) -> Tensor:
-        """Fall-back weight α (...,) in [0, 1] of windows (..., 6W): 0 inside, 1 far outside."""
+        """Instantaneous fall-back weight α (...,) in [0, 1] of windows (..., 6W): 0 inside,
+        1 far outside."""
+        start = (1.0 + self.margin) * self.z_max
         width = max(self.ramp * self.z_max, _STD_FLOOR)
-        return ((self.score(windows) - self.z_max) / width).clamp(0.0, 1.0)
+        return ((self.score(windows) - start) / width).clamp(0.0, 1.0)
+
+    def held(self, alpha: Tensor, previous: Tensor, dt_s: float) -> Tensor:
+        """``α̃`` (B, n) of consecutive samples' ``α`` (B, n) ``dt_s`` apart, after
+        ``previous`` (B,): the held weight of the sample before them (0 at a flight start)."""
+        if self.hold_s <= 0:
+            return alpha
+        drop = dt_s / self.hold_s
+        out = torch.empty_like(alpha)
+        last = previous.to(alpha.dtype)
+        for i in range(alpha.shape[-1]):
+            last = torch.maximum(alpha[..., i], (last - drop).clamp_min(0.0))
+            out[..., i] = last
+        return out
 
     def to_json(self) -> dict[str, Any]:
         """JSON-safe form (``learned_params.json``'s ``input_envelope``)."""
         return {"mean": list(self.mean), "std": list(self.std), "z_max": self.z_max,
-                "ramp": self.ramp}  # fmt: skip
+                "margin": self.margin, "ramp": self.ramp, "hold_s": self.hold_s}  # fmt: skip
 
     @classmethod
     def from_json(cls, data: Any, n_features: int, where: Path) -> InputEnvelope:
         """Parse :meth:`to_json`'s form; ``n_features``: 6W of the network it gates."""
         try:
             env = cls(tuple(float(v) for v in data["mean"]), tuple(float(v) for v in data["std"]),
-                      float(data["z_max"]), float(data["ramp"]))  # fmt: skip
+                      float(data["z_max"]), float(data["margin"]), float(data["ramp"]),
+                      float(data["hold_s"]))  # fmt: skip
         except (KeyError, TypeError, ValueError) as exc:
             msg = f"unreadable input_envelope ({type(exc).__name__}: {exc})"
             raise ImpcError(msg, where) from None
@@ -82,12 +106,12 @@ class InputEnvelope:
         return env
 
 
-def fit_envelope(windows: Tensor, ramp: float) -> InputEnvelope:
-    """The envelope of training windows (N, 6W) (float64 statistics of their values)."""
+def fit_envelope(windows: Tensor, margin: float, ramp: float, hold_s: float) -> InputEnvelope:
+    """The envelope of training windows (..., 6W) (float64 statistics of their values)."""
     w = windows.detach().to(torch.float64).reshape(-1, windows.shape[-1])
     mean, std = w.mean(0), w.std(0)
-    env = InputEnvelope(tuple(mean.tolist()), tuple(std.tolist()), 0.0, ramp)
-    return InputEnvelope(env.mean, env.std, float(env.score(w).max()), ramp)
+    env = InputEnvelope(tuple(mean.tolist()), tuple(std.tolist()), 0.0, margin, ramp, hold_s)
+    return InputEnvelope(env.mean, env.std, float(env.score(w).max()), margin, ramp, hold_s)
 
 
 def blend(raw: Tensor, correction: Tensor, alpha: Tensor) -> Tensor:

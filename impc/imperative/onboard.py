@@ -63,11 +63,12 @@ def load_envelope(folder: Path, net: ImuDenoiser) -> InputEnvelope | None:
     return InputEnvelope.from_json(env, 6 * net.config.window, path)
 
 
-def fallback_weights(net: ImuDenoiser, envelope: InputEnvelope, imu: F64) -> F64:
-    """Fall-back weight α (B, n) of every sample of whole flights ``imu`` (B, n, 6): the
-    weights :class:`DenoisedStrapdown` applies to the same samples, block by block."""
+def fallback_weights(net: ImuDenoiser, envelope: InputEnvelope, imu: F64, dt_s: float) -> F64:
+    """Held fall-back weight α̃ (B, n) of every sample of whole flights ``imu`` (B, n, 6),
+    ``dt_s`` apart: the weights :class:`DenoisedStrapdown` applies to them, block by block."""
     with torch.no_grad():
-        return envelope.weight(net.windows(torch.from_numpy(imu).to(net.dtype))).numpy()
+        alpha = envelope.weight(net.windows(torch.from_numpy(imu).to(net.dtype)))
+        return envelope.held(alpha, alpha.new_zeros(alpha.shape[0]), dt_s).numpy()
 
 
 class DenoisedStrapdown:
@@ -85,6 +86,7 @@ class DenoisedStrapdown:
     ) -> None:  # fmt: skip
         self.net = net
         self.envelope = envelope
+        self._alpha = torch.zeros(R0_wb.shape[0], dtype=torch.float64)  # held α̃ of the last
         self.inner = FastStrapdown(R0_wb, v0_w, p0_w)
         self._history: F64 | None = None  # (B, W-1, 6) raw samples before the block
 
@@ -103,7 +105,8 @@ class DenoisedStrapdown:
             if self.envelope is None:
                 fixed = out.imu.numpy()
             else:
-                alpha = self.envelope.weight(wins)
+                alpha = self.envelope.held(self.envelope.weight(wins), self._alpha, dt_s)
+                self._alpha = alpha[:, -1]
                 fixed = blend(torch.from_numpy(raw), out.correction, alpha).numpy()
         self._history = seq[:, seq.shape[1] - (W - 1) :]
         self.inner.update_block(
@@ -126,16 +129,16 @@ def load_denoised_estimator(folder: Path) -> EstimatorFactory:
     return make
 
 
-def load_fallback_rate(folder: Path) -> Callable[[F64, F64], F64] | None:
-    """Per-flight fall-back rate (mean α over a flight's samples) of ``folder``'s model, from
-    the flights' raw IMU; None when the model has no envelope."""
+def load_fallback_rate(folder: Path) -> Callable[[F64, F64, float], F64] | None:
+    """Per-flight fall-back rate (mean α̃ over a flight's samples) of ``folder``'s model, from
+    the flights' raw IMU and its sample period; None when the model has no envelope."""
     net = load_denoiser(folder)
     envelope = load_envelope(folder, net)
     if envelope is None:
         return None
 
-    def rate(gyro: F64, accel: F64) -> F64:
-        alpha = fallback_weights(net, envelope, np.concatenate((gyro, accel), -1))
+    def rate(gyro: F64, accel: F64, dt_s: float) -> F64:
+        alpha = fallback_weights(net, envelope, np.concatenate((gyro, accel), -1), dt_s)
         return alpha.mean(-1)
 
     return rate

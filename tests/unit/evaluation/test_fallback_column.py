@@ -59,7 +59,9 @@ def _model(folder: Path, envelope: InputEnvelope | None) -> ImuDenoiser:
 
 def test_the_variant_carries_the_rate_of_its_models_envelope(tmp_path: Path) -> None:
     # windows [ω, (f - g e_z)/g] of 2 samples: feature 0 is the older sample's ω_x
-    env = InputEnvelope(mean=(0.0,) * 12, std=(1.0,) * 12, z_max=1.0, ramp=1.0)
+    env = InputEnvelope(
+        mean=(0.0,) * 12, std=(1.0,) * 12, z_max=1.0, margin=0.0, ramp=1.0, hold_s=0.0
+    )
     _model(tmp_path / "imu_plus", env)
     fl = load(Variant.IMU_PLUS_MPC, tmp_path, VehicleParams(), MPCConfig())
     assert fl.fallback_rate is not None
@@ -67,7 +69,7 @@ def test_the_variant_carries_the_rate_of_its_models_envelope(tmp_path: Path) -> 
     gyro = np.zeros((2, 4, 3))
     gyro[1, 2:, 0] = 1.5  # ω_x 1.5 rad/s from sample 2: α = (1.5 - 1) / 1 = 0.5 there
     accel = np.tile([0.0, 0.0, 9.80665], (2, 4, 1))
-    assert fl.fallback_rate(gyro, accel).tolist() == pytest.approx([0.0, 0.25])
+    assert fl.fallback_rate(gyro, accel, 0.005).tolist() == pytest.approx([0.0, 0.25])
     classic = load(Variant.IMU_MPC, tmp_path, VehicleParams(), MPCConfig())
     assert classic.fallback_rate is None
 
