@@ -26,12 +26,14 @@ held-out initial-attitude flights never reach the margin (α̃ = 0 at every samp
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 from typing import Any
 
-import torch
-from torch import Tensor
+import numpy as np
+import numpy.typing as npt
 
+from impc.arrays import F64
 from impc.errors import ImpcError
 
 _STD_FLOOR = 1e-12  # a feature constant over every training window (σ = 0) gates on any change
@@ -57,30 +59,33 @@ class InputEnvelope:
     ramp: float
     hold_s: float
 
-    def score(self, windows: Tensor) -> Tensor:
-        """``max_j |w_j − μ_j| / σ_j`` (...,) of windows (..., 6W), float64."""
-        w = windows.to(torch.float64)
-        mu = torch.tensor(self.mean, dtype=torch.float64)
-        sd = torch.tensor(self.std, dtype=torch.float64).clamp_min(_STD_FLOOR)
-        return ((w - mu) / sd).abs().amax(-1)
+    @cached_property
+    def _mean_std(self) -> tuple[F64, F64]:
+        return np.array(self.mean), np.maximum(np.array(self.std), _STD_FLOOR)
 
-    def weight(self, windows: Tensor) -> Tensor:
+    def score(self, windows: npt.NDArray[np.floating[Any]]) -> F64:
+        """``max_j |w_j − μ_j| / σ_j`` (...,) of windows (..., 6W), in float64."""
+        mu, sd = self._mean_std
+        out: F64 = np.abs((windows.astype(np.float64) - mu) / sd).max(-1)
+        return out
+
+    def weight(self, windows: npt.NDArray[np.floating[Any]]) -> F64:
         """Instantaneous fall-back weight α (...,) in [0, 1] of windows (..., 6W): 0 inside,
         1 far outside."""
         start = (1.0 + self.margin) * self.z_max
         width = max(self.ramp * self.z_max, _STD_FLOOR)
-        return ((self.score(windows) - start) / width).clamp(0.0, 1.0)
+        return np.clip((self.score(windows) - start) / width, 0.0, 1.0)
 
-    def held(self, alpha: Tensor, previous: Tensor, dt_s: float) -> Tensor:
+    def held(self, alpha: F64, previous: F64, dt_s: float) -> F64:
         """``α̃`` (B, n) of consecutive samples' ``α`` (B, n) ``dt_s`` apart, after
         ``previous`` (B,): the held weight of the sample before them (0 at a flight start)."""
-        if self.hold_s <= 0:
-            return alpha
+        if self.hold_s <= 0 or not (alpha.any() or previous.any()):
+            return alpha  # no hold, or nothing to hold (inside the envelope)
         drop = dt_s / self.hold_s
-        out = torch.empty_like(alpha)
-        last = previous.to(alpha.dtype)
+        out = np.empty_like(alpha)
+        last = previous.astype(np.float64)
         for i in range(alpha.shape[-1]):
-            last = torch.maximum(alpha[..., i], (last - drop).clamp_min(0.0))
+            last = np.maximum(alpha[..., i], np.maximum(last - drop, 0.0))
             out[..., i] = last
         return out
 
@@ -106,17 +111,19 @@ class InputEnvelope:
         return env
 
 
-def fit_envelope(windows: Tensor, margin: float, ramp: float, hold_s: float) -> InputEnvelope:
+def fit_envelope(
+    windows: npt.NDArray[np.floating[Any]], margin: float, ramp: float, hold_s: float
+) -> InputEnvelope:
     """The envelope of training windows (..., 6W) (float64 statistics of their values)."""
-    w = windows.detach().to(torch.float64).reshape(-1, windows.shape[-1])
-    mean, std = w.mean(0), w.std(0)
+    w = windows.astype(np.float64).reshape(-1, windows.shape[-1])
+    mean, std = w.mean(0), w.std(0, ddof=1)
     env = InputEnvelope(tuple(mean.tolist()), tuple(std.tolist()), 0.0, margin, ramp, hold_s)
     return InputEnvelope(env.mean, env.std, float(env.score(w).max()), margin, ramp, hold_s)
 
 
-def blend(raw: Tensor, correction: Tensor, alpha: Tensor) -> Tensor:
-    """``raw + (1 − α) c`` (..., 6); where α is 0 the bytes of ``raw + c``."""
-    return raw + (1.0 - alpha).to(raw.dtype).unsqueeze(-1) * correction  # 1·c is c exactly
+def blend(raw: F64, correction: npt.NDArray[np.floating[Any]], alpha: F64) -> F64:
+    """``raw + (1 − α) c`` (..., 6) in float64; where α is 0 the bytes of ``raw + c``."""
+    return raw + (1.0 - alpha)[..., None] * correction.astype(np.float64)  # 1·c is c exactly
 
 
 __all__ = ["InputEnvelope", "blend", "fit_envelope"]

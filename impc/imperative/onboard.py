@@ -67,8 +67,8 @@ def fallback_weights(net: ImuDenoiser, envelope: InputEnvelope, imu: F64, dt_s: 
     """Held fall-back weight α̃ (B, n) of every sample of whole flights ``imu`` (B, n, 6),
     ``dt_s`` apart: the weights :class:`DenoisedStrapdown` applies to them, block by block."""
     with torch.no_grad():
-        alpha = envelope.weight(net.windows(torch.from_numpy(imu).to(net.dtype)))
-        return envelope.held(alpha, alpha.new_zeros(alpha.shape[0]), dt_s).numpy()
+        alpha = envelope.weight(net.windows(torch.from_numpy(imu).to(net.dtype)).numpy())
+    return envelope.held(alpha, np.zeros(alpha.shape[0]), dt_s)
 
 
 class DenoisedStrapdown:
@@ -86,7 +86,7 @@ class DenoisedStrapdown:
     ) -> None:  # fmt: skip
         self.net = net
         self.envelope = envelope
-        self._alpha = torch.zeros(R0_wb.shape[0], dtype=torch.float64)  # held α̃ of the last
+        self._alpha = np.zeros(R0_wb.shape[0])  # held α̃ of the last sample integrated
         self.inner = FastStrapdown(R0_wb, v0_w, p0_w)
         self._history: F64 | None = None  # (B, W-1, 6) raw samples before the block
 
@@ -105,9 +105,9 @@ class DenoisedStrapdown:
             if self.envelope is None:
                 fixed = out.imu.numpy()
             else:
-                alpha = self.envelope.held(self.envelope.weight(wins), self._alpha, dt_s)
+                alpha = self.envelope.held(self.envelope.weight(wins.numpy()), self._alpha, dt_s)
                 self._alpha = alpha[:, -1]
-                fixed = blend(torch.from_numpy(raw), out.correction, alpha).numpy()
+                fixed = blend(raw, out.correction.numpy(), alpha)
         self._history = seq[:, seq.shape[1] - (W - 1) :]
         self.inner.update_block(
             np.ascontiguousarray(fixed[..., :3]), np.ascontiguousarray(fixed[..., 3:]), dt_s
@@ -139,7 +139,8 @@ def load_fallback_rate(folder: Path) -> Callable[[F64, F64, float], F64] | None:
 
     def rate(gyro: F64, accel: F64, dt_s: float) -> F64:
         alpha = fallback_weights(net, envelope, np.concatenate((gyro, accel), -1), dt_s)
-        return alpha.mean(-1)
+        out: F64 = alpha.mean(-1)
+        return out
 
     return rate
 

@@ -76,11 +76,8 @@ def _envelope(cfg: TrainerConfig, state: TrainState, data: StepData) -> dict[str
         return {}
     with torch.no_grad():
         windows = net.windows(data.imu.to(net.dtype))[data.flight[:, None], data.sample_index]
-    return {
-        "input_envelope": fit_envelope(
-            windows, cfg.fallback_margin, cfg.fallback_ramp, cfg.fallback_hold_s
-        ).to_json()
-    }
+    env = fit_envelope(windows.numpy(), cfg.fallback_margin, cfg.fallback_ramp, cfg.fallback_hold_s)
+    return {"input_envelope": env.to_json()}
 
 
 __all__ = ["CURVES_FILE", "summary", "tensors", "write_curves"]
