@@ -23,6 +23,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from impc.arrays import F64
 from impc.config import problem
 from impc.control.closed_loop import MPCController
 from impc.control.mpc import MPCConfig
@@ -31,17 +32,23 @@ from impc.errors import ImpcError
 from impc.evaluation.names import AHRS_FILTER_OF, MODEL_OF, Variant
 from impc.sim.simulator import Controller, EstimatorFactory
 
+FallbackRate = Callable[[F64, F64, float], F64]
+"""(B, n, 3) gyro and accelerometer of B flights, the sample period (s) → (B,) mean
+fall-back weight."""
+
 LEARNED_PARAMS_FILE = "learned_params.json"
 
 
 @dataclass(frozen=True)
 class Flyable:
-    """A variant ready to fly: a controller factory and an estimator factory."""
+    """A variant ready to fly: a controller factory and an estimator factory, and for a
+    learned IMU with an input envelope the per-flight rate at which it falls back."""
 
     variant: Variant
     make_controller: Callable[[], Controller]
     estimator: EstimatorFactory | None
     believed: VehicleParams | None
+    fallback_rate: FallbackRate | None = None
 
 
 def model_dir(models_dir: Path, variant: Variant) -> Path | None:
@@ -90,6 +97,13 @@ def ahrs_estimator(variant: Variant) -> EstimatorFactory:
     return filter_estimator(FilterKind(AHRS_FILTER_OF[variant]))
 
 
+def learned_fallback_rate(folder: Path) -> FallbackRate | None:
+    """The fall-back rate of the denoiser saved in ``folder`` (None: it has no envelope)."""
+    from impc.imperative.onboard import load_fallback_rate
+
+    return load_fallback_rate(folder)
+
+
 def load(variant: Variant, models_dir: Path, guess: VehicleParams, mpc: MPCConfig) -> Flyable:
     """Build ``variant`` from ``models_dir``; ``guess`` is the initial-guess vehicle."""
     folder = model_dir(models_dir, variant)
@@ -100,19 +114,22 @@ def load(variant: Variant, models_dir: Path, guess: VehicleParams, mpc: MPCConfi
         return Flyable(variant, lambda: PPOController(folder), None, None)
     believed = guess
     estimator: EstimatorFactory | None = None
+    rate: FallbackRate | None = None
     if variant in (Variant.IMU_MPC_PLUS, Variant.IMPC):
         assert folder is not None
         believed = learned_vehicle(folder, guess)
     if variant in (Variant.IMU_PLUS_MPC, Variant.IMPC):
         assert folder is not None
         estimator = learned_estimator(folder)
+        rate = learned_fallback_rate(folder)
     if variant in AHRS_FILTER_OF:
         estimator = ahrs_estimator(variant)
-    return Flyable(variant, lambda: MPCController(believed, mpc), estimator, believed)
+    return Flyable(variant, lambda: MPCController(believed, mpc), estimator, believed, rate)
 
 
 __all__ = [
     "MODEL_OF",
+    "FallbackRate",
     "Flyable",
     "Variant",
     "ahrs_estimator",
