@@ -1,0 +1,64 @@
+"""Config of the twin identification (torch-free: ``--help`` names every key cheaply)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from pydantic import Field
+
+from impc.config import StrictConfig
+
+
+class TwinBootstrapConfig(StrictConfig):
+    """Block bootstrap over time segments: the confidence interval of every number."""
+
+    replicates: int = Field(40, ge=0, description="bootstrap replicates (0: no intervals)")
+    blocks: int = Field(20, ge=2, description="contiguous time segments resampled")
+    seed: int = Field(0, description="seed of the block draws")
+    level: float = Field(0.95, gt=0, lt=1, description="confidence level of the intervals")
+
+
+class TwinConfig(StrictConfig):
+    """How to identify a twin from one ingested flight."""
+
+    mass_kg: float | None = Field(
+        None, gt=0, description="weighed mass, kg (None: the twin stays in effectiveness units)"
+    )
+    geometry_vehicle: Path | None = Field(
+        None,
+        description="vehicle file whose arm length / angle / yaw moment coefficient are "
+        "assumed where the log has no CA_ROTOR parameters (None: the Iris)",
+    )
+    use_log_parameters: bool = Field(
+        True, description="read CA_ROTOR*, MPC_THR_HOVER, THR_MDL_FAC from the source ULog"
+    )
+    delay_max_s: float = Field(0.06, gt=0, description="largest control delay searched, s")
+    tau_max_s: float = Field(0.08, gt=0, description="largest motor time constant searched, s")
+    coarse_points: int = Field(13, ge=3, description="grid points per axis before refining")
+    grid_dt_s: float = Field(5e-4, gt=0, description="time step of the filtered command, s")
+    settle_s: float = Field(0.2, ge=0, description="first part of the log left out, s")
+    airborne_thrust_min: float = Field(
+        0.15,
+        gt=0,
+        lt=1,
+        description="thrust setpoint above which the vehicle counts as "
+        "airborne where the ingest recorded no in-air intervals",
+    )
+    saturation_margin: float = Field(
+        0.01,
+        ge=0,
+        description="motor commands (PX4 allocation of the setpoints) within this "
+        "of 0 or 1 are saturated: left out",
+    )
+    saturation_memory_s: float = Field(
+        0.05,
+        ge=0,
+        description="an interval counts as saturated this long after a "
+        "saturating setpoint (delay and lag carry it), s",
+    )
+    min_airborne_s: float = Field(5.0, gt=0, description="shortest airborne time accepted, s")
+    min_imu_rate_hz: float = Field(100.0, gt=0, description="lowest IMU rate accepted, Hz")
+    bootstrap: TwinBootstrapConfig = Field(default_factory=TwinBootstrapConfig)
+
+
+__all__ = ["TwinBootstrapConfig", "TwinConfig"]

@@ -1,0 +1,186 @@
+r"""Effectiveness jointly with a continuous control delay δ and a first-order motor lag τ.
+
+The logged setpoints ``u_j`` (held from ``t_j`` to ``t_{j+1}``, zero-order hold) reach the
+rotors ``δ`` later and through ``ȧ = (u(t − δ) − a) / τ``. On a grid of step ``h`` the
+delayed command is averaged exactly per cell (from the piecewise-linear integral of the
+hold) and lagged with the exact discretisation ``a_{i+1} = β a_i + (1 − β) ū_i``,
+``β = e^{−h/τ}`` (:func:`scipy.signal.lfilter`). Per IMU interval ``[t_k, t_{k+1}]``:
+
+.. math::
+    ω_a(t_{k+1}) − ω_a(t_k) = g_{τ,a} \int_{t_k}^{t_{k+1}} a_{τ,a}\,dt + c_a Δt_k,
+    \qquad f_z(t_k) = g_T\, a_T(t_k),
+
+linear in the gains: at each ``(δ, τ)`` they are solved in closed form (least squares),
+and ``(δ, τ)`` minimise the sum over the four channels of the residual sum of squares, each
+divided by its target's total sum of squares (unit-free). A coarse grid, then Nelder-Mead
+(:func:`scipy.optimize.minimize`, bounded). The gyroscopic term ``ω × Jω`` and drag are
+neglected (J is what the gains give, second order at a stabilised flight's rates).
+
+Intervals: a block bootstrap over ``blocks`` contiguous time segments (seeded): each
+replicate reweights the per-block normal equations and refits ``(δ, τ)`` from the point
+estimate; percentile intervals.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import minimize
+from scipy.signal import lfilter, lfilter_zi
+
+from impc.arrays import F64, I64
+from impc.reallog.twin.config import TwinConfig
+
+
+@dataclass(frozen=True)
+class FitData:
+    """The samples of one fit (seconds from the first IMU sample).
+
+    Attributes:
+        t_imu_s: (n,) IMU times. gyro_rad_s: (n, 3). accel_z_m_s2: (n,) specific force z.
+        t_ctrl_s: (m,) setpoint times. u: (m, 4) normalised [thrust, τx, τy, τz].
+        rows: (r,) IMU intervals ``k`` (``[t_k, t_{k+1}]``) used by the fit.
+    """
+
+    t_imu_s: F64
+    gyro_rad_s: F64
+    accel_z_m_s2: F64
+    t_ctrl_s: F64
+    u: F64
+    rows: I64
+
+
+@dataclass(frozen=True)
+class Fit:
+    """``δ`` (s), ``τ`` (s), ``g_T`` (m/s²/unit), ``g_τ`` (3,) rad/s²/unit, offsets ``c``
+    (3,) rad/s², the normalised loss and the per-channel R²."""
+
+    delay_s: float
+    tau_s: float
+    thrust_gain_m_s2: float
+    torque_gain_rad_s2: F64
+    torque_offset_rad_s2: F64
+    loss: float
+    r2: F64
+
+
+class _Problem:
+    """Regressors at any ``(δ, τ)``, reduced to per-block normal equations."""
+
+    def __init__(self, data: FitData, cfg: TwinConfig) -> None:
+        self.d, self.h = data, cfg.grid_dt_s
+        t0 = data.t_imu_s[data.rows[0]] - cfg.delay_max_s - 8 * cfg.tau_max_s
+        t1 = data.t_imu_s[data.rows[-1] + 1] + self.h
+        self.grid = t0 + self.h * np.arange(math.ceil((t1 - t0) / self.h) + 1)
+        tc = data.t_ctrl_s
+        dt = np.diff(tc, append=tc[-1] + np.median(np.diff(tc)))
+        self.knots = np.append(tc, tc[-1] + dt[-1])
+        self.cum = np.concatenate((np.zeros((1, 4)), np.cumsum(data.u * dt[:, None], 0)))
+        k = data.rows
+        self.ta, self.tb = data.t_imu_s[k], data.t_imu_s[k + 1]
+        self.y_rate = data.gyro_rad_s[k + 1] - data.gyro_rad_s[k]  # (r, 3)
+        self.y_f = data.accel_z_m_s2[k]
+        edges = np.linspace(0, len(k), cfg.bootstrap.blocks + 1).round().astype(np.int64)
+        self.block_of = np.repeat(np.arange(cfg.bootstrap.blocks), np.diff(edges))
+        self.n_blocks = cfg.bootstrap.blocks
+        yy = np.concatenate((self.y_rate, self.y_f[:, None]), -1)
+        self.sst = ((yy - yy.mean(0)) ** 2).sum(0)
+
+    def regressors(self, delay_s: float, tau_s: float) -> tuple[F64, F64]:
+        """(r, 3) ∫ a_τ over each interval, (r,) a_T at its start."""
+        g = self.grid
+        U = np.stack([np.interp(g - delay_s, self.knots, self.cum[:, c]) for c in range(4)], -1)
+        ubar = np.diff(U, axis=0) / self.h  # (N-1, 4) cell means
+        if tau_s > 0:
+            beta = math.exp(-self.h / tau_s)
+            b, a = [1.0 - beta], [1.0, -beta]
+            zi = lfilter_zi(b, a)[:, None] * ubar[0]
+            body, _ = lfilter(b, a, ubar, axis=0, zi=zi)
+            lagged = np.concatenate((ubar[:1], body), 0)  # values at the grid points
+        else:
+            lagged = np.concatenate((ubar[:1], ubar), 0)
+        cum = np.concatenate((np.zeros((1, 4)), np.cumsum(0.5 * (lagged[1:] + lagged[:-1]), 0)))
+        cum *= self.h
+        ia = np.stack([np.interp(self.tb, g, cum[:, c]) - np.interp(self.ta, g, cum[:, c])
+                       for c in range(1, 4)], -1)  # fmt: skip
+        aT = np.interp(self.ta, g, lagged[:, 0])
+        return ia, aT
+
+    def block_stats(self, delay_s: float, tau_s: float) -> tuple[F64, F64, F64]:
+        """Per block and channel: XᵀX (K, 4, 2, 2), Xᵀy (K, 4, 2), yᵀy (K, 4); thrust's
+        second regressor is zero (no offset)."""
+        ia, aT = self.regressors(delay_s, tau_s)
+        r = len(aT)
+        X = np.zeros((r, 4, 2))
+        X[:, :3, 0], X[:, :3, 1], X[:, 3, 0] = ia, (self.tb - self.ta)[:, None], aT
+        y = np.concatenate((self.y_rate, self.y_f[:, None]), -1)
+        K = self.n_blocks
+        xtx = np.zeros((K, 4, 2, 2))
+        np.add.at(xtx, self.block_of, X[:, :, :, None] * X[:, :, None, :])
+        xty = np.zeros((K, 4, 2))
+        np.add.at(xty, self.block_of, X * y[:, :, None])
+        yty = np.zeros((K, 4))
+        np.add.at(yty, self.block_of, y * y)
+        return xtx, xty, yty
+
+    def solve(self, delay_s: float, tau_s: float, w: F64) -> tuple[float, F64, F64]:
+        """Loss, coefficients (4, 2) and R² (4,) with block weights ``w`` (K,)."""
+        xtx, xty, yty = self.block_stats(delay_s, tau_s)
+        A = np.einsum("k,kcij->cij", w, xtx)
+        A[3, 1, 1] = 1.0  # thrust: no offset
+        b = np.einsum("k,kci->ci", w, xty)
+        coef = np.linalg.solve(A, b[..., None])[..., 0]
+        sse = np.einsum("k,kc->c", w, yty) - np.einsum("ci,ci->c", coef, b)
+        sst = self.sst * w.sum() / self.n_blocks
+        return float((sse / sst).sum()), coef, 1.0 - sse / sst
+
+
+def _fit_at(p: _Problem, x: F64, w: F64) -> Fit:
+    loss, coef, r2 = p.solve(float(x[0]), float(x[1]), w)
+    return Fit(float(x[0]), float(x[1]), float(coef[3, 0]), coef[:3, 0].copy(),
+               coef[:3, 1].copy(), loss, r2)  # fmt: skip
+
+
+def _refine(p: _Problem, x0: F64, w: F64, cfg: TwinConfig) -> F64:
+    """Nelder-Mead on (δ, τ) in ms from ``x0`` (s), inside the searched box."""
+    res = minimize(
+        lambda z: p.solve(z[0] * 1e-3, z[1] * 1e-3, w)[0], x0 * 1e3, method="Nelder-Mead",
+        bounds=[(0.0, cfg.delay_max_s * 1e3), (0.0, cfg.tau_max_s * 1e3)],
+        options={"xatol": 0.02, "fatol": 1e-9, "maxiter": 200},
+    )  # fmt: skip
+    out: F64 = np.asarray(res.x, dtype=np.float64) * 1e-3
+    return out
+
+
+def fit_twin(data: FitData, cfg: TwinConfig) -> tuple[Fit, list[Fit]]:
+    """The point fit (coarse grid, then Nelder-Mead) and the bootstrap replicates."""
+    p = _Problem(data, cfg)
+    w1 = np.ones(p.n_blocks)
+    n = cfg.coarse_points
+    best = min(
+        ((p.solve(d, t, w1)[0], d, t) for d in np.linspace(0, cfg.delay_max_s, n)
+         for t in np.linspace(0, cfg.tau_max_s, n)),
+    )  # fmt: skip
+    x = _refine(p, np.array(best[1:]), w1, cfg)
+    point = _fit_at(p, x, w1)
+    rng = np.random.default_rng(cfg.bootstrap.seed)
+    reps = []
+    for _ in range(cfg.bootstrap.replicates):
+        w = np.bincount(rng.integers(0, p.n_blocks, p.n_blocks), minlength=p.n_blocks)
+        wf = w.astype(np.float64)
+        reps.append(_fit_at(p, _refine(p, x, wf, cfg), wf))
+    return point, reps
+
+
+def interval(values: F64, level: float) -> list[float] | None:
+    """Percentile interval of bootstrap values (None without replicates)."""
+    if len(values) == 0:
+        return None
+    q = 50.0 * (1.0 - level)
+    lo, hi = np.percentile(values, [q, 100.0 - q])
+    return [float(lo), float(hi)]
+
+
+__all__ = ["Fit", "FitData", "fit_twin", "interval"]

@@ -1,0 +1,199 @@
+"""One flight → a twin vehicle file (``pipeline/vehicles`` format) and its report.
+
+What is identified (:mod:`.fit`): the thrust and torque effectiveness, the control delay
+and the motor time constant, each with a block-bootstrap interval. With a weighed mass
+(``mass_kg``) the linear thrust model gives each rotor's full thrust ``f_max = m g_T / n``
+and the allocation scales (:mod:`.geometry`) the inertia ``J_a = f_max D_aa / g_τ,a``;
+without one the twin is written for a unit mass (1 kg): every force and inertia is then
+per kilogram, which flies the same (the dynamics are homogeneous in the mass) but is not
+the vehicle's. Geometry: the log's ``CA_ROTOR*`` parameters where it has them (shape and
+yaw coefficients; the arm length from ``geometry_vehicle``), else ``geometry_vehicle``'s X
+geometry, as an assumption the report states. The IMU grade is not identified here (the
+datasheet default is written out and the report says so).
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from impc.dynamics.vehicle import VehicleParams, diag_inertia
+from impc.errors import LogError
+from impc.io.atomic import atomic_dir
+from impc.io.flight import FlightLog
+from impc.reallog.twin.config import TwinConfig
+from impc.reallog.twin.data import fit_data, mean_thrust
+from impc.reallog.twin.fit import Fit, fit_twin, interval
+from impc.reallog.twin.geometry import (
+    RotorGeometry,
+    log_geometry,
+    normalised_allocation,
+    vehicle_geometry,
+    wrench_per_unit,
+)
+from impc.sim.vehicle_file import IMU_PRESETS, VehicleFile, load_vehicle
+
+AXES = ("x", "y", "z")
+
+
+def log_parameters(flight: FlightLog, root: Path) -> dict[str, Any] | None:
+    """The source ULog's initial parameters (``metadata.source.file`` under ``root``), or
+    None (not a ULog, or the file is not there)."""
+    src = flight.metadata.get("source") or {}
+    path = root / str(src.get("file", ""))
+    if src.get("kind") != "ulog" or not path.is_file():
+        return None
+    from pyulog import ULog
+
+    return dict(ULog(str(path), message_name_filter_list=[]).initial_parameters)
+
+
+def _geometry(cfg: TwinConfig, params: dict[str, Any] | None) -> tuple[RotorGeometry, VehicleFile]:
+    base = load_vehicle(cfg.geometry_vehicle)
+    where = cfg.geometry_vehicle or "the Iris (pipeline/vehicles/iris.yaml)"
+    geo = None
+    if params is not None and cfg.use_log_parameters:
+        geo = log_geometry(params, base.airframe.arm_length_m)
+    if geo is None:
+        geo = vehicle_geometry(base.airframe, f"assumed: the X geometry of {where} (the log has "
+                               "no CA_ROTOR parameters)")  # fmt: skip
+    return geo, base
+
+
+def _derived(fit: Fit, D: np.ndarray, mass_kg: float, g: float) -> dict[str, float]:
+    n = 4
+    f_max = mass_kg * fit.thrust_gain_m_s2 / n
+    out = {
+        "control_delay_s": fit.delay_s,
+        "motor_time_constant_s": fit.tau_s,
+        "thrust_effectiveness_m_s2": fit.thrust_gain_m_s2,
+        "hover_throttle_from_fit": g / fit.thrust_gain_m_s2,
+        "rotor_thrust_max_n": f_max,
+    }
+    for a, ax in enumerate(AXES):
+        out[f"torque_effectiveness_{ax}_rad_s2"] = float(fit.torque_gain_rad_s2[a])
+        out[f"torque_offset_{ax}_rad_s2"] = float(fit.torque_offset_rad_s2[a])
+        out[f"inertia_{ax}{ax}_kgm2"] = (
+            f_max * float(D[1 + a, 1 + a]) / float(fit.torque_gain_rad_s2[a])
+        )
+    return out
+
+
+_UNITS = {
+    "control_delay_s": "s",
+    "motor_time_constant_s": "s",
+    "hover_throttle_from_fit": "1",
+    "thrust_effectiveness_m_s2": "m/s² per unit thrust",
+    "rotor_thrust_max_n": "N",
+}
+
+
+def identify(
+    flight: FlightLog, cfg: TwinConfig, where: Path, name: str,
+    params: dict[str, Any] | None = None,
+) -> tuple[VehicleFile, dict[str, Any]]:  # fmt: skip
+    """The twin and its report (module docstring); ``params``: the log's PX4 parameters.
+
+    Raises:
+        LogError: too little in the log (:func:`.data.fit_data`), a geometry that is not a
+            quadrotor, or a thrust effectiveness that cannot hover.
+    """
+    geo, base = _geometry(cfg, params)
+    if len(geo.yaw_coeff_m) != 4:
+        raise LogError(f"{len(geo.yaw_coeff_m)} rotors: the twin format is a quadrotor", where)
+    data, used = fit_data(flight, cfg, where, normalised_allocation(geo))
+    point, reps = fit_twin(data, cfg)
+    g = base.airframe.gravity_m_s2
+    if point.thrust_gain_m_s2 <= g:
+        raise LogError(f"thrust effectiveness {point.thrust_gain_m_s2:.3g} m/s² per unit: full "
+                       "throttle would not hover; the thrust setpoint does not explain the "
+                       "specific force", where)  # fmt: skip
+    mass = cfg.mass_kg if cfg.mass_kg is not None else 1.0
+    D = wrench_per_unit(geo)
+    value = _derived(point, D, mass, g)
+    boot = [_derived(r, D, mass, g) for r in reps]
+    quantities: dict[str, Any] = {}
+    for key, v in value.items():
+        unit = _UNITS.get(key, "rad/s² per unit torque" if "effectiveness" in key else
+                          "rad/s²" if "offset" in key else "kg·m²")  # fmt: skip
+        if key.startswith(("inertia", "rotor_thrust")) and cfg.mass_kg is None:
+            unit += " per kg of mass (no mass given)"
+        ci = interval(np.array([b[key] for b in boot]), cfg.bootstrap.level)
+        quantities[key] = {"value": v, "ci": ci, "unit": unit}
+    hover_mean = float(mean_thrust(data))
+    quantities["hover_throttle_mean_setpoint"] = {"value": hover_mean, "ci": None, "unit": "1"}
+    p = params or {}
+    notes = {
+        "geometry": geo.source,
+        "thrust_model": "linear in the normalised command (rotor thrust = f_max u)"
+        + (
+            f"; the log's THR_MDL_FAC = {p['THR_MDL_FAC']:g}"
+            if "THR_MDL_FAC" in p
+            else "; THR_MDL_FAC not in the log"
+        ),
+        "allocation": "PX4's normalised pseudo-inverse (module impc.reallog.twin.geometry)",
+        "mpc_thr_hover": p.get("MPC_THR_HOVER"),
+        "neglected": "gyroscopic term ω×Jω, drag, rotor inflow; one delay and one lag for all "
+        "four channels",
+        "simulator_delay": "our simulator rounds the delay to its 1 ms physics step",
+    }
+    not_identified = [
+        {"quantity": "imu noise and bias instability",
+         "why": "not identified by this step: the twin carries the datasheet default "
+                "(epson_g365)"},
+        {"quantity": "denoiser", "why": "not trained by this step"},
+    ]  # fmt: skip
+    if cfg.mass_kg is None:
+        not_identified.append({"quantity": "mass and inertia (physical units)",
+                               "why": "no mass given (vehicle.mass_kg): the twin is written for "
+                                      "1 kg, every force and inertia per kilogram"})  # fmt: skip
+    J = [value[f"inertia_{ax}{ax}_kgm2"] for ax in AXES]
+    air = VehicleParams(
+        mass_kg=mass, inertia_kgm2=diag_inertia((J[0], J[1], J[2])),
+        arm_length_m=geo.arm_length_m, arm_angle_rad=geo.arm_angle_rad,
+        rotor_thrust_min_n=0.0, rotor_thrust_max_n=value["rotor_thrust_max_n"],
+        yaw_moment_coeff_m=geo.yaw_moment_coeff_m, gravity_m_s2=g,
+        motor_time_constant_s=point.tau_s, control_delay_s=point.delay_s,
+    )  # fmt: skip
+    units = "kg" if cfg.mass_kg is not None else "per kg (no mass given)"
+    twin = VehicleFile(
+        name=f"twin_{name}",
+        description=f"identified from {name} by impc.reallog.twin ({units}); see twin.json",
+        airframe=air, imu=IMU_PRESETS["epson_g365"],
+    )  # fmt: skip
+    report = {
+        "source": name,
+        "mass_kg": cfg.mass_kg,
+        "units": "physical" if cfg.mass_kg is not None else "effectiveness (unit mass)",
+        "quantities": quantities,
+        "used": used,
+        "fit": {
+            "loss": point.loss,
+            "r2": dict(
+                zip(("rate_x", "rate_y", "rate_z", "thrust"), map(float, point.r2), strict=True)
+            ),
+        },
+        "bootstrap_replicates": len(reps),
+        "assumptions": notes,
+        "not_identified": not_identified,
+        "config": cfg.model_dump(mode="json"),
+    }
+    return twin, report
+
+
+def write_twin(out_dir: Path, twin: VehicleFile, report: dict[str, Any]) -> None:
+    """``vehicle.yaml`` and ``twin.json`` into ``out_dir``, atomically; the vehicle file is
+    read back with :func:`impc.sim.vehicle_file.load_vehicle` before the rename."""
+    with atomic_dir(out_dir) as tmp:
+        doc = twin.model_dump(mode="json")
+        (tmp / "vehicle.yaml").write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
+        load_vehicle(tmp / "vehicle.yaml")
+        text = json.dumps(report, indent=2, sort_keys=True, allow_nan=False) + "\n"
+        (tmp / "twin.json").write_text(text, encoding="utf-8")
+
+
+__all__ = ["identify", "log_parameters", "write_twin"]
