@@ -133,7 +133,7 @@ class _Problem:
         b = np.einsum("k,kci->ci", w, xty)
         coef = np.linalg.solve(A, b[..., None])[..., 0]
         sse = np.einsum("k,kc->c", w, yty) - np.einsum("ci,ci->c", coef, b)
-        sst = self.sst * w.sum() / self.n_blocks
+        sst = np.where(self.sst > 0, self.sst, 1.0) * w.sum() / self.n_blocks
         return float((sse / sst).sum()), coef, 1.0 - sse / sst
 
 

@@ -100,7 +100,8 @@ def identify(
 
     Raises:
         LogError: too little in the log (:func:`.data.fit_data`), a geometry that is not a
-            quadrotor, or a thrust effectiveness that cannot hover.
+            quadrotor, a thrust effectiveness that cannot hover or a torque effectiveness
+            that is not positive.
     """
     geo, base = _geometry(cfg, params)
     if len(geo.yaw_coeff_m) != 4:
@@ -112,6 +113,11 @@ def identify(
         raise LogError(f"thrust effectiveness {point.thrust_gain_m_s2:.3g} m/s² per unit: full "
                        "throttle would not hover; the thrust setpoint does not explain the "
                        "specific force", where)  # fmt: skip
+    for a, ax in enumerate(AXES):
+        if not point.torque_gain_rad_s2[a] > 0:
+            raise LogError(f"torque effectiveness about {ax} is {point.torque_gain_rad_s2[a]:.3g} "
+                           "rad/s² per unit: the torque setpoint does not explain the rate "
+                           "change", where)  # fmt: skip
     mass = cfg.mass_kg if cfg.mass_kg is not None else 1.0
     D = wrench_per_unit(geo)
     value = _derived(point, D, mass, g)

@@ -72,7 +72,8 @@ def test_without_mass_stays_per_kilogram(truth_flight: dict[str, Any], tmp_path:
     flight = read_flight(truth_flight["flight"], require=(TOPIC_IMU, TOPIC_CONTROL))
     cfg = TwinConfig(geometry_vehicle=truth_flight["vehicle_file"], bootstrap={"replicates": 0})
     twin, rep = identify(flight, cfg, truth_flight["flight"], "small_quad")
-    assert twin.airframe.mass_kg == 1.0 and rep["units"] == "effectiveness (unit mass)"
+    assert twin.airframe.mass_kg == 1.0
+    assert rep["units"] == "effectiveness (unit mass)"
     J_true = truth_flight["vehicle"].inertia_kgm2[0][0] / 0.6  # per kg
     assert _rel(twin.airframe.inertia_kgm2[0][0], J_true) < 0.03
     assert rep["quantities"]["inertia_xx_kgm2"]["ci"] is None
