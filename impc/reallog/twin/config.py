@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Literal
 
 from pydantic import Field
 
@@ -31,6 +32,17 @@ class TwinConfig(StrictConfig):
     )
     use_log_parameters: bool = Field(
         True, description="read CA_ROTOR*, MPC_THR_HOVER, THR_MDL_FAC from the source ULog"
+    )
+    setpoint_hold: Literal["auto", "hold", "linear"] = Field(
+        "auto",
+        description="between logged setpoints: hold (zero-order), linear, or auto "
+        "(linear where the setpoints are logged below half the IMU rate)",
+    )
+    window_s: float = Field(
+        0.0,
+        ge=0,
+        description="rate change and mean specific force over windows this long "
+        "(0: one IMU interval), s",
     )
     delay_max_s: float = Field(0.06, gt=0, description="largest control delay searched, s")
     tau_max_s: float = Field(0.08, gt=0, description="largest motor time constant searched, s")

@@ -98,8 +98,8 @@ def fit_data(
     if ctrl_rate < 0.5 * rate_hz:
         info["setpoint_rate_note"] = (
             f"setpoints logged at {ctrl_rate:.1f} Hz, below the IMU's {rate_hz:.0f} Hz: the "
-            "fit holds each logged sample (zero-order hold), which misses what the "
-            "controller commanded between them"
+            "controller's commands between the logged samples are not in the log (the fit "
+            "interpolates or holds them, setpoint_hold)"
         )
     data = FitData(t, imu.gyro_rad_s.astype(np.float64), imu.accel_m_s2[:, 2].astype(np.float64),
                    tc, u.astype(np.float64), rows)  # fmt: skip

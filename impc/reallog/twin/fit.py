@@ -1,6 +1,8 @@
 r"""Effectiveness jointly with a continuous control delay δ and a first-order motor lag τ.
 
-The logged setpoints ``u_j`` (held from ``t_j`` to ``t_{j+1}``, zero-order hold) reach the
+The logged setpoints ``u_j`` (held from ``t_j`` to ``t_{j+1}``, zero-order hold; or
+interpolated linearly, for logs that record the setpoints far below the rate they were
+commanded at, e.g. ``actuator_controls_0`` at 10 Hz) reach the
 rotors ``δ`` later and through ``ȧ = (u(t − δ) − a) / τ``. On a grid of step ``h`` the
 delayed command is averaged exactly per cell (from the piecewise-linear integral of the
 hold) and lagged with the exact discretisation ``a_{i+1} = β a_i + (1 − β) ū_i``,
@@ -10,11 +12,12 @@ hold) and lagged with the exact discretisation ``a_{i+1} = β a_i + (1 − β) �
     ω_a(t_{k+1}) − ω_a(t_k) = g_{τ,a} \int_{t_k}^{t_{k+1}} a_{τ,a}\,dt + c_a Δt_k,
     \qquad f_z(t_k) = g_T\, a_T(t_k),
 
-linear in the gains: at each ``(δ, τ)`` they are solved in closed form (least squares),
-and ``(δ, τ)`` minimise the sum over the four channels of the residual sum of squares, each
-divided by its target's total sum of squares (unit-free). A coarse grid, then Nelder-Mead
-(:func:`scipy.optimize.minimize`, bounded). The gyroscopic term ``ω × Jω`` and drag are
-neglected (J is what the gains give, second order at a stabilised flight's rates).
+(over windows of ``stride`` consecutive intervals, ``f_z`` and ``a_T`` then their means
+over the window) linear in the gains: at each ``(δ, τ)`` they are solved in closed form
+(least squares), and ``(δ, τ)`` minimise the sum over the four channels of the residual
+sum of squares, each divided by its target's total sum of squares (unit-free): a coarse
+grid, then Nelder-Mead (:func:`scipy.optimize.minimize`, bounded). The gyroscopic term
+``ω × Jω`` and drag are neglected (second order at a stabilised flight's rates).
 
 Intervals: a block bootstrap over ``blocks`` contiguous time segments (seeded): each
 replicate reweights the per-block normal equations and refits ``(δ, τ)`` from the point
@@ -69,8 +72,8 @@ class Fit:
 class _Problem:
     """Regressors at any ``(δ, τ)``, reduced to per-block normal equations."""
 
-    def __init__(self, data: FitData, cfg: TwinConfig) -> None:
-        self.d, self.h = data, cfg.grid_dt_s
+    def __init__(self, data: FitData, cfg: TwinConfig, linear: bool, stride: int) -> None:
+        self.d, self.h, self.linear = data, cfg.grid_dt_s, linear
         t0 = data.t_imu_s[data.rows[0]] - cfg.delay_max_s - 8 * cfg.tau_max_s
         t1 = data.t_imu_s[data.rows[-1] + 1] + self.h
         self.grid = t0 + self.h * np.arange(math.ceil((t1 - t0) / self.h) + 1)
@@ -78,21 +81,28 @@ class _Problem:
         dt = np.diff(tc, append=tc[-1] + np.median(np.diff(tc)))
         self.knots = np.append(tc, tc[-1] + dt[-1])
         self.cum = np.concatenate((np.zeros((1, 4)), np.cumsum(data.u * dt[:, None], 0)))
-        k = data.rows
-        self.ta, self.tb = data.t_imu_s[k], data.t_imu_s[k + 1]
-        self.y_rate = data.gyro_rad_s[k + 1] - data.gyro_rad_s[k]  # (r, 3)
-        self.y_f = data.accel_z_m_s2[k]
-        edges = np.linspace(0, len(k), cfg.bootstrap.blocks + 1).round().astype(np.int64)
+        ka, kb = windows(data.rows, stride)
+        self.ta, self.tb = data.t_imu_s[ka], data.t_imu_s[kb]
+        self.y_rate = data.gyro_rad_s[kb] - data.gyro_rad_s[ka]  # (r, 3)
+        cs = np.concatenate(([0.0], np.cumsum(data.accel_z_m_s2)))
+        f = data.accel_z_m_s2  # the window's mean specific force (trapezoid over its samples)
+        self.y_f = (cs[kb] - cs[ka] + 0.5 * (f[kb] - f[ka])) / (kb - ka)
+        edges = np.linspace(0, len(ka), cfg.bootstrap.blocks + 1).round().astype(np.int64)
         self.block_of = np.repeat(np.arange(cfg.bootstrap.blocks), np.diff(edges))
         self.n_blocks = cfg.bootstrap.blocks
         yy = np.concatenate((self.y_rate, self.y_f[:, None]), -1)
         self.sst = ((yy - yy.mean(0)) ** 2).sum(0)
 
     def regressors(self, delay_s: float, tau_s: float) -> tuple[F64, F64]:
-        """(r, 3) ∫ a_τ over each interval, (r,) a_T at its start."""
+        """(r, 3) ∫ a_τ over each window, (r,) the mean of a_T over it."""
         g = self.grid
-        U = np.stack([np.interp(g - delay_s, self.knots, self.cum[:, c]) for c in range(4)], -1)
-        ubar = np.diff(U, axis=0) / self.h  # (N-1, 4) cell means
+        if self.linear:  # the setpoints interpolated: cell means by the midpoint rule
+            mid = g[:-1] + 0.5 * self.h - delay_s
+            tc, u = self.d.t_ctrl_s, self.d.u
+            ubar = np.stack([np.interp(mid, tc, u[:, c]) for c in range(4)], -1)
+        else:
+            U = np.stack([np.interp(g - delay_s, self.knots, self.cum[:, c]) for c in range(4)], -1)
+            ubar = np.diff(U, axis=0) / self.h  # (N-1, 4) cell means
         if tau_s > 0:
             beta = math.exp(-self.h / tau_s)
             b, a = [1.0 - beta], [1.0, -beta]
@@ -105,7 +115,9 @@ class _Problem:
         cum *= self.h
         ia = np.stack([np.interp(self.tb, g, cum[:, c]) - np.interp(self.ta, g, cum[:, c])
                        for c in range(1, 4)], -1)  # fmt: skip
-        aT = np.interp(self.ta, g, lagged[:, 0])
+        aT = (np.interp(self.tb, g, cum[:, 0]) - np.interp(self.ta, g, cum[:, 0])) / (
+            self.tb - self.ta
+        )
         return ia, aT
 
     def block_stats(self, delay_s: float, tau_s: float) -> tuple[F64, F64, F64]:
@@ -137,6 +149,17 @@ class _Problem:
         return float((sse / sst).sum()), coef, 1.0 - sse / sst
 
 
+def windows(rows: I64, stride: int) -> tuple[I64, I64]:
+    """Windows of ``stride`` consecutive used IMU intervals: first and last sample index."""
+    breaks = np.flatnonzero(np.diff(rows) != 1) + 1
+    ka, kb = [], []
+    for run in np.split(rows, breaks):
+        starts = run[: len(run) - stride + 1 : stride]
+        ka.append(starts)
+        kb.append(starts + stride)
+    return np.concatenate(ka).astype(np.int64), np.concatenate(kb).astype(np.int64)
+
+
 def _fit_at(p: _Problem, x: F64, w: F64) -> Fit:
     loss, coef, r2 = p.solve(float(x[0]), float(x[1]), w)
     return Fit(float(x[0]), float(x[1]), float(coef[3, 0]), coef[:3, 0].copy(),
@@ -154,9 +177,14 @@ def _refine(p: _Problem, x0: F64, w: F64, cfg: TwinConfig) -> F64:
     return out
 
 
-def fit_twin(data: FitData, cfg: TwinConfig) -> tuple[Fit, list[Fit]]:
-    """The point fit (coarse grid, then Nelder-Mead) and the bootstrap replicates."""
-    p = _Problem(data, cfg)
+def fit_twin(
+    data: FitData, cfg: TwinConfig, linear: bool = False, stride: int = 1
+) -> tuple[Fit, list[Fit]]:
+    """The point fit (coarse grid, then Nelder-Mead) and the bootstrap replicates;
+    ``linear``: the setpoints interpolated linearly instead of held (sparse logs);
+    ``stride``: IMU intervals per window (the rate change and the mean specific force are
+    taken over windows of that many consecutive intervals: less gyro noise per window)."""
+    p = _Problem(data, cfg, linear, stride)
     w1 = np.ones(p.n_blocks)
     n = cfg.coarse_points
     best = min(

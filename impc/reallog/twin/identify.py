@@ -107,7 +107,12 @@ def identify(
     if len(geo.yaw_coeff_m) != 4:
         raise LogError(f"{len(geo.yaw_coeff_m)} rotors: the twin format is a quadrotor", where)
     data, used = fit_data(flight, cfg, where, normalised_allocation(geo))
-    point, reps = fit_twin(data, cfg)
+    sparse = used["setpoint_rate_hz"] < 0.5 * used["imu_rate_hz"]
+    linear = cfg.setpoint_hold == "linear" or (cfg.setpoint_hold == "auto" and sparse)
+    stride = max(1, round(cfg.window_s * used["imu_rate_hz"]))
+    used["setpoints_between_samples"] = "linear interpolation" if linear else "held"
+    used["window_imu_intervals"] = stride
+    point, reps = fit_twin(data, cfg, linear, stride)
     g = base.airframe.gravity_m_s2
     if point.thrust_gain_m_s2 <= g:
         raise LogError(f"thrust effectiveness {point.thrust_gain_m_s2:.3g} m/s² per unit: full "
