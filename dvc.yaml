@@ -178,6 +178,32 @@ stages:
     outs:
       - ${paths.models_dir}/effectiveness
 
+  train_twin:
+    foreach: ${train_twin.sources}
+    do:
+      cmd: impc-pipeline train --variant twin --data ${paths.real_dir}/${key} --params pipeline/params.yaml
+      deps:
+        - ${paths.real_dir}/${key}
+        - ${paths.samples_dir}
+        - pipeline/vehicles
+        - impc/reallog/twin
+        - impc/dynamics
+        - impc/io
+        - impc/sensors
+        - impc/sim/vehicle_file.py
+        - impc/stages/train_twin.py
+        - impc/stages/sections.py
+        - impc/config.py
+        - impc/errors.py
+        - impc/arrays.py
+      params:
+        - pipeline/params.yaml:
+            - train_twin
+            - paths.real_dir
+            - paths.models_dir
+      outs:
+        - ${paths.models_dir}/twin/${key}
+
   train_ppo:
     cmd: impc-pipeline train-ppo --params pipeline/params.yaml
     deps:

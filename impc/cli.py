@@ -61,17 +61,9 @@ def _config_keys(*sections: tuple[str, str]) -> type[TyperCommand]:
     class _WithKeys(TyperCommand):
         @property
         def epilog(self) -> str:
-            from impc.config import describe_fields
-            from impc.stages import sections as models
+            from impc.stages.sections import config_keys_help
 
-            parts = []
-            for model, section in sections:
-                keys = describe_fields(getattr(models, model)).splitlines()
-                parts.append(
-                    f"Config keys (section {section!r} of --params; override with "
-                    "--set KEY=VALUE):\n\n" + "\n\n".join(keys)
-                )
-            return "\n\n".join(parts)
+            return config_keys_help(sections)
 
         @epilog.setter
         def epilog(self, _value: str | None) -> None:
@@ -199,21 +191,30 @@ def _fly_tick(bar: Any, task: Any, label: str) -> Callable[[str, int, int], None
 @app.command(cls=_config_keys(("TrainStageConfig", "train")))
 @user_errors
 def train(
-    variant: Annotated[str, typer.Option(help="imu_plus, mpc_plus or impc")] = "mpc_plus",
+    variant: Annotated[str, typer.Option(help="imu_plus, mpc_plus, impc or twin")] = "mpc_plus",
     objective: Annotated[
         str | None, typer.Option(help="bilevel or replay (default: train.trainer.objective)")
     ] = None,
     params: Annotated[Path, PARAMS_OPT] = Path("pipeline/params.yaml"),
     set_: Annotated[list[str] | None, SET_OPT] = None,
     rounds: Annotated[bool, typer.Option("--rounds", hidden=True)] = False,
+    data: Annotated[Path | None, typer.Option(help="twin: an ingested flight folder")] = None,
 ) -> None:
-    """Learn a bi-level variant from the logged flights; writes paths.models_dir/<variant>/."""
+    """Learn a bi-level variant from the logged flights; writes paths.models_dir/<variant>/.
+
+    twin: --data datasets/real/NAME, section train_twin; writes paths.models_dir/twin/NAME/."""
     if rounds:
         raise moved("train --rounds", "train-rounds")
+    if variant == "twin":
+        from impc.stages import train_twin as twin
+
+        if data is None:
+            raise ConfigError("train --variant twin needs --data (an ingested flight folder)")
+        return typer.echo(f"wrote {twin.run(*twin.load_config(params, set_ or []), data)}")
     if variant in MOVED_VARIANTS:
         raise moved(f"train --variant {variant}", MOVED_VARIANTS[variant])
     if variant not in ("imu_plus", "mpc_plus", "impc"):
-        raise ConfigError(f"--variant must be imu_plus, mpc_plus or impc, got {variant!r}")
+        raise ConfigError(f"--variant must be imu_plus, mpc_plus, impc or twin, got {variant!r}")
     if objective not in (None, "bilevel", "replay"):
         raise ConfigError(f"--objective must be bilevel or replay, got {objective!r}")
     from impc.stages import train as stage

@@ -140,6 +140,19 @@ train_real:               # `impc-pipeline train-real`: real PX4 logs (replay)
     lr_network: 1.0e-3
     denoiser: {window: 10, encoder_width: 32, decoder_width: 32}
 
+train_twin:               # `impc-pipeline train --variant twin --data datasets/real/NAME`: a twin vehicle file
+  vehicle:                # a log not named in sources (--set vehicle.mass_kg=1.2)
+    mass_kg: null         # null: the twin stays in effectiveness units (per kg)
+    geometry_file: null   # vehicle file whose X geometry is assumed where the log has no CA_ROTOR (null: the Iris)
+  sources:                # dvc's train_twin foreach: the ingested logs with setpoints (/control)
+    px4_real_flight_stabilized: {mass_kg: null}   # mass unknown (a generic quad X, SYS_AUTOSTART 4001)
+    px4_sitl_mission_groundtruth: {mass_kg: 1.5, geometry_file: pipeline/vehicles/iris.yaml}  # PX4 Gazebo Iris
+  fit:
+    setpoint_hold: auto   # linear between setpoints logged below half the IMU rate (actuator_controls_0 at 10 Hz)
+    delay_max_s: 0.06
+    tau_max_s: 0.08
+    bootstrap: {replicates: 40, blocks: 20, seed: 0, level: 0.95}
+
 train_ppo:                # `impc-pipeline train-ppo`: RL baseline on the simulator
   total_timesteps: 600000
   n_envs: 16

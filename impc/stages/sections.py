@@ -17,12 +17,13 @@ from typing import TypeVar
 from pydantic import BaseModel, Field, PositiveInt, model_validator
 
 from impc.baselines.config import PPOTrainConfig
-from impc.config import StrictConfig, load_section, read_yaml
+from impc.config import StrictConfig, describe_fields, load_section, read_yaml
 from impc.errors import ConfigError
 from impc.evaluation.names import Variant
 from impc.imperative.config import RoundsConfig, TrainerConfig
 from impc.ingest.sources import QualityConfig
 from impc.reallog.config import EffectivenessConfig, RealAttitudeConfig, RealReplayConfig
+from impc.reallog.twin.config import TwinConfig
 from impc.scale.config import ExecutorConfig
 from impc.sim.config import ImuSource, NoiseConfig
 
@@ -86,6 +87,16 @@ def load_paths(params: Path) -> Paths:
     if EXECUTOR in paths.model_fields_set:
         raise ConfigError(f"unknown config key '{PATHS}.{EXECUTOR}'", params)
     return paths.model_copy(update={EXECUTOR: load_executor(params)})
+
+
+def config_keys_help(sections: tuple[tuple[str, str], ...]) -> str:
+    """The ``--help`` epilog of a command: every key of its (model name, params section)."""
+    parts = []
+    for model, section in sections:
+        keys = describe_fields(globals()[model]).splitlines()
+        parts.append(f"Config keys (section {section!r} of --params; override with "
+                     "--set KEY=VALUE):\n\n" + "\n\n".join(keys))  # fmt: skip
+    return "\n\n".join(parts)
 
 
 def load_stage(
@@ -200,6 +211,39 @@ class TrainRealConfig(StrictConfig):
         return self
 
 
+# --- train_twin
+
+
+class TwinVehicleConfig(StrictConfig):
+    """What the user measures of a vehicle: its mass and (where the log has no geometry)
+    the vehicle file whose X geometry is assumed."""
+
+    mass_kg: float | None = Field(
+        None, gt=0, description="weighed mass, kg (null: the twin stays in effectiveness units)"
+    )
+    geometry_file: Path | None = Field(
+        None, description="vehicle file of the assumed geometry (null: the Iris)"
+    )
+
+
+class TrainTwinConfig(StrictConfig):
+    """Section ``train_twin`` of ``params.yaml``."""
+
+    vehicle: TwinVehicleConfig = Field(
+        default_factory=TwinVehicleConfig,
+        description="the vehicle of a log not named in sources (--set vehicle.mass_kg=1.2)",
+    )
+    sources: dict[str, TwinVehicleConfig] = Field(
+        default_factory=dict,
+        description="ingested logs with setpoints (dvc foreach) and their vehicles",
+    )
+    fit: TwinConfig = Field(default_factory=TwinConfig)
+
+    def vehicle_of(self, name: str) -> TwinVehicleConfig:
+        """The vehicle of source ``name`` (``vehicle`` where sources does not name it)."""
+        return self.sources.get(name, self.vehicle)
+
+
 # --- train_ppo: PPOTrainConfig (impc.baselines.config)
 
 
@@ -278,6 +322,9 @@ __all__ = [
     "TrainRealConfig",
     "TrainRoundsConfig",
     "TrainStageConfig",
+    "TrainTwinConfig",
+    "TwinVehicleConfig",
+    "config_keys_help",
     "load_executor",
     "load_paths",
     "load_stage",

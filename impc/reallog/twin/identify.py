@@ -92,6 +92,51 @@ _UNITS = {
 }
 
 
+def _fallbacks(
+    q: dict[str, Any], value: dict[str, float], base: VehicleParams, mass: float,
+    cfg: TwinConfig, not_identified: list[dict[str, str]],
+) -> tuple[list[float], float, float]:  # fmt: skip
+    """Inertia (3,), delay and lag of the twin: identified, or ``geometry_vehicle``'s.
+
+    A torque axis is identified when its effectiveness and its whole interval are positive;
+    a delay or lag at the top of the searched range is not identified; neither is either
+    when no torque axis is. What is not identified is marked in ``q``, listed in
+    ``not_identified`` and taken from the geometry vehicle (inertia scaled to ``mass``).
+    """
+    J = []
+    for a, ax in enumerate(AXES):
+        key = f"torque_effectiveness_{ax}_rad_s2"
+        ok = q[key]["value"] > 0 and (q[key]["ci"] is None or q[key]["ci"][0] > 0)
+        q[key]["identified"] = q[f"inertia_{ax}{ax}_kgm2"]["identified"] = ok
+        j = value[f"inertia_{ax}{ax}_kgm2"]
+        if not ok:
+            j = base.inertia_kgm2[a][a] * mass / base.mass_kg
+            not_identified.append({"quantity": f"inertia_{ax}{ax}_kgm2",
+                "why": f"the torque effectiveness about {ax} ({q[key]['value']:.3g}, interval "
+                       f"{q[key]['ci']}) is not positive: the logged torque setpoint does not "
+                       "explain the rate change; the twin takes the geometry vehicle's "
+                       f"inertia scaled to the mass ({j:.4g})"})  # fmt: skip
+        J.append(j)
+    any_axis = any(q[f"torque_effectiveness_{ax}_rad_s2"]["identified"] for ax in AXES)
+    out = []
+    for key, top, fallback in (("control_delay_s", cfg.delay_max_s, base.control_delay_s),
+                               ("motor_time_constant_s", cfg.tau_max_s,
+                                base.motor_time_constant_s)):  # fmt: skip
+        v = q[key]["value"]
+        ok = any_axis and v < 0.98 * top
+        q[key]["identified"] = ok
+        if not ok:
+            why = (
+                "at the top of the searched range"
+                if v >= 0.98 * top
+                else "no torque axis identified"
+            )
+            not_identified.append({"quantity": key, "why": f"{why} ({v:.4g} s); the twin takes "
+                                   f"the geometry vehicle's {fallback:g} s"})  # fmt: skip
+        out.append(v if ok else fallback)
+    return J, out[0], out[1]
+
+
 def identify(
     flight: FlightLog, cfg: TwinConfig, where: Path, name: str,
     params: dict[str, Any] | None = None,
@@ -100,8 +145,7 @@ def identify(
 
     Raises:
         LogError: too little in the log (:func:`.data.fit_data`), a geometry that is not a
-            quadrotor, a thrust effectiveness that cannot hover or a torque effectiveness
-            that is not positive.
+            quadrotor, or a thrust effectiveness that cannot hover.
     """
     geo, base = _geometry(cfg, params)
     if len(geo.yaw_coeff_m) != 4:
@@ -118,11 +162,6 @@ def identify(
         raise LogError(f"thrust effectiveness {point.thrust_gain_m_s2:.3g} m/s² per unit: full "
                        "throttle would not hover; the thrust setpoint does not explain the "
                        "specific force", where)  # fmt: skip
-    for a, ax in enumerate(AXES):
-        if not point.torque_gain_rad_s2[a] > 0:
-            raise LogError(f"torque effectiveness about {ax} is {point.torque_gain_rad_s2[a]:.3g} "
-                           "rad/s² per unit: the torque setpoint does not explain the rate "
-                           "change", where)  # fmt: skip
     mass = cfg.mass_kg if cfg.mass_kg is not None else 1.0
     D = wrench_per_unit(geo)
     value = _derived(point, D, mass, g)
@@ -162,13 +201,13 @@ def identify(
         not_identified.append({"quantity": "mass and inertia (physical units)",
                                "why": "no mass given (vehicle.mass_kg): the twin is written for "
                                       "1 kg, every force and inertia per kilogram"})  # fmt: skip
-    J = [value[f"inertia_{ax}{ax}_kgm2"] for ax in AXES]
+    J, delay, tau = _fallbacks(quantities, value, base.airframe, mass, cfg, not_identified)
     air = VehicleParams(
         mass_kg=mass, inertia_kgm2=diag_inertia((J[0], J[1], J[2])),
         arm_length_m=geo.arm_length_m, arm_angle_rad=geo.arm_angle_rad,
         rotor_thrust_min_n=0.0, rotor_thrust_max_n=value["rotor_thrust_max_n"],
         yaw_moment_coeff_m=geo.yaw_moment_coeff_m, gravity_m_s2=g,
-        motor_time_constant_s=point.tau_s, control_delay_s=point.delay_s,
+        motor_time_constant_s=tau, control_delay_s=delay,
     )  # fmt: skip
     units = "kg" if cfg.mass_kg is not None else "per kg (no mass given)"
     twin = VehicleFile(

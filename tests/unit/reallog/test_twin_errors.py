@@ -68,14 +68,20 @@ def test_thrust_that_cannot_hover_is_refused(tmp_path: Path) -> None:
         identify(flight, TwinConfig(bootstrap={"replicates": 0}), tmp_path, "x")
 
 
-def test_torque_that_explains_nothing_is_refused(tmp_path: Path) -> None:
-    """Rates that do not follow the torque setpoint (noise): no positive effectiveness on
-    some axis, a one-line error instead of an invalid vehicle file."""
+def test_torque_that_explains_nothing_is_not_identified(tmp_path: Path) -> None:
+    """Rates that move against the torque setpoint: that axis is not identified, said so,
+    and the twin takes the geometry vehicle's (the Iris's) inertia scaled to the mass."""
     flight = _flight(duration_s=12.0)
     assert flight.control is not None
     flight.control.torque_nm[:, 1] = np.where(np.arange(len(flight.control.t_ns)) % 50 < 25,
                                               0.2, -0.2)  # fmt: skip
     t = flight.imu.t_ns * 1e-9
     flight.imu.gyro_rad_s[:, 1] = -0.5 * np.where((t % 1.0) < 0.5, t % 1.0, 1.0 - t % 1.0)
-    with pytest.raises(LogError, match="torque effectiveness about y is -"):
-        identify(flight, TwinConfig(bootstrap={"replicates": 0}), tmp_path, "x")
+    cfg = TwinConfig(mass_kg=3.0, bootstrap={"replicates": 0})
+    twin, rep = identify(flight, cfg, tmp_path, "x")
+    assert rep["quantities"]["torque_effectiveness_y_rad_s2"]["value"] < 0
+    assert rep["quantities"]["inertia_yy_kgm2"]["identified"] is False
+    assert twin.airframe.inertia_kgm2[1][1] == pytest.approx(0.029125 * 3.0 / 1.5)
+    why = [n["why"] for n in rep["not_identified"] if n["quantity"] == "inertia_yy_kgm2"]
+    assert len(why) == 1
+    assert "does not explain the rate change" in why[0]
