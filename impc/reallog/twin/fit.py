@@ -72,16 +72,15 @@ class Fit:
 class _Problem:
     """Regressors at any ``(δ, τ)``, reduced to per-block normal equations."""
 
-    def __init__(self, data: FitData, cfg: TwinConfig, linear: bool, stride: int) -> None:
+    def __init__(self, data: FitData, cfg: TwinConfig, linear: bool, ka: I64, kb: I64) -> None:
         self.d, self.h, self.linear = data, cfg.grid_dt_s, linear
-        t0 = data.t_imu_s[data.rows[0]] - cfg.delay_max_s - 8 * cfg.tau_max_s
-        t1 = data.t_imu_s[data.rows[-1] + 1] + self.h
+        t0 = data.t_imu_s[ka[0]] - cfg.delay_max_s - 8 * cfg.tau_max_s
+        t1 = data.t_imu_s[kb[-1]] + self.h
         self.grid = t0 + self.h * np.arange(math.ceil((t1 - t0) / self.h) + 1)
         tc = data.t_ctrl_s
         dt = np.diff(tc, append=tc[-1] + np.median(np.diff(tc)))
         self.knots = np.append(tc, tc[-1] + dt[-1])
         self.cum = np.concatenate((np.zeros((1, 4)), np.cumsum(data.u * dt[:, None], 0)))
-        ka, kb = windows(data.rows, stride)
         self.ta, self.tb = data.t_imu_s[ka], data.t_imu_s[kb]
         self.y_rate = data.gyro_rad_s[kb] - data.gyro_rad_s[ka]  # (r, 3)
         cs = np.concatenate(([0.0], np.cumsum(data.accel_z_m_s2)))
@@ -184,7 +183,7 @@ def fit_twin(
     ``linear``: the setpoints interpolated linearly instead of held (sparse logs);
     ``stride``: IMU intervals per window (the rate change and the mean specific force are
     taken over windows of that many consecutive intervals: less gyro noise per window)."""
-    p = _Problem(data, cfg, linear, stride)
+    p = _Problem(data, cfg, linear, *windows(data.rows, stride))
     w1 = np.ones(p.n_blocks)
     n = cfg.coarse_points
     best = min(
@@ -202,6 +201,17 @@ def fit_twin(
     return point, reps
 
 
+def predict_rate_change(
+    data: FitData, cfg: TwinConfig, fit: Fit, linear: bool, ka: I64, kb: I64
+) -> F64:
+    """(r, 3) body-rate change from IMU sample ``ka`` to ``kb`` that ``fit`` predicts under
+    the logged setpoints (open loop: no measured rate inside the window), rad/s."""
+    p = _Problem(data, cfg, linear, ka, kb)
+    ia, _ = p.regressors(fit.delay_s, fit.tau_s)
+    out: F64 = ia * fit.torque_gain_rad_s2 + (p.tb - p.ta)[:, None] * fit.torque_offset_rad_s2
+    return out
+
+
 def interval(values: F64, level: float) -> list[float] | None:
     """Percentile interval of bootstrap values (None without replicates)."""
     if len(values) == 0:
@@ -211,4 +221,4 @@ def interval(values: F64, level: float) -> list[float] | None:
     return [float(lo), float(hi)]
 
 
-__all__ = ["Fit", "FitData", "fit_twin", "interval"]
+__all__ = ["Fit", "FitData", "fit_twin", "interval", "predict_rate_change", "windows"]

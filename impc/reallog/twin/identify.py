@@ -99,9 +99,10 @@ def _fallbacks(
     """Inertia (3,), delay and lag of the twin: identified, or ``geometry_vehicle``'s.
 
     A torque axis is identified when its effectiveness and its whole interval are positive;
-    a delay or lag at the top of the searched range is not identified; neither is either
-    when no torque axis is. What is not identified is marked in ``q``, listed in
-    ``not_identified`` and taken from the geometry vehicle (inertia scaled to ``mass``).
+    a delay or lag at the top of the searched range, or whose interval spans 90 % of it, is
+    not identified; neither is either when no torque axis is. What is not identified is
+    marked in ``q``, listed in ``not_identified`` and taken from the geometry vehicle
+    (inertia scaled to ``mass``).
     """
     J = []
     for a, ax in enumerate(AXES):
@@ -122,15 +123,16 @@ def _fallbacks(
     for key, top, fallback in (("control_delay_s", cfg.delay_max_s, base.control_delay_s),
                                ("motor_time_constant_s", cfg.tau_max_s,
                                 base.motor_time_constant_s)):  # fmt: skip
-        v = q[key]["value"]
-        ok = any_axis and v < 0.98 * top
+        v, ci = q[key]["value"], q[key]["ci"]
+        wide = ci is not None and ci[1] - ci[0] >= 0.9 * top
+        ok = any_axis and v < 0.98 * top and not wide
         q[key]["identified"] = ok
         if not ok:
             why = (
-                "at the top of the searched range"
-                if v >= 0.98 * top
+                "at the top of the searched range" if v >= 0.98 * top
+                else f"its interval {ci} spans the searched range" if wide
                 else "no torque axis identified"
-            )
+            )  # fmt: skip
             not_identified.append({"quantity": key, "why": f"{why} ({v:.4g} s); the twin takes "
                                    f"the geometry vehicle's {fallback:g} s"})  # fmt: skip
         out.append(v if ok else fallback)
