@@ -56,6 +56,11 @@ train_real:
   effectiveness: {holdout_fraction: 0.2, delay_steps: 0, thrust_offset: false}
   replay: {iterations: 3, pairs_per_batch: 256, denoiser: {encoder_width: 16, decoder_width: 16}}
   attitude: {iterations: 3, denoiser: {encoder_width: 16, decoder_width: 16}}
+train_twin:
+  sources:
+    px4_real_flight_stabilized: {mass_kg: null}
+    px4_sitl_mission_groundtruth: {mass_kg: 1.5, geometry_file: pipeline/vehicles/iris.yaml}
+  fit: {coarse_points: 5, bootstrap: {replicates: 2}}
 train_ppo:
   total_timesteps: 4800
   n_envs: 16

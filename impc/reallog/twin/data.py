@@ -44,12 +44,12 @@ def fit_data(
         raise LogError("no thrust/torque setpoints (/control): a twin needs them", where)
     imu, c = flight.imu, flight.control
     t0 = int(imu.t_ns[0])
-    t = (imu.t_ns - t0) * 1e-9
+    t: F64 = ((imu.t_ns - t0) * 1e-9).astype(np.float64)
     rate_hz = 1.0 / float(np.median(np.diff(t))) if len(t) > 1 else 0.0
     if rate_hz < cfg.min_imu_rate_hz:
         raise LogError(f"IMU at {rate_hz:.1f} Hz, below the {cfg.min_imu_rate_hz:g} Hz a twin "
                        "needs", where)  # fmt: skip
-    tc = (c.t_ns - t0) * 1e-9
+    tc: F64 = ((c.t_ns - t0) * 1e-9).astype(np.float64)
     u = np.concatenate((c.force_n[:, 2:3], c.torque_nm), -1)
     intervals = _airborne_intervals(flight)
     held = np.clip(np.searchsorted(tc, t[:-1], side="right") - 1, 0, len(tc) - 1)

@@ -92,7 +92,7 @@ def log_geometry(params: dict[str, Any], arm_length_m: float) -> RotorGeometry |
 
 def normalised_allocation(geometry: RotorGeometry) -> F64:
     """PX4's normalised allocation ``P`` (n, 4): motor command per unit setpoint."""
-    P: F64 = np.linalg.pinv(geometry.effectiveness())
+    P: F64 = np.linalg.pinv(geometry.effectiveness()).astype(np.float64)
     n = P.shape[0]
     rp = math.sqrt(max(float(P[:, 1] @ P[:, 1]), float(P[:, 2] @ P[:, 2])) / (n / 2.0))
     thrust_rows = np.abs(P[:, 0])
