@@ -191,8 +191,18 @@ stages:
         - impc/io
         - impc/sensors
         - impc/sim/vehicle_file.py
+        - impc/sim/config.py
+        - impc/sim/scenario.py
+        - impc/sim/wind.py
         - impc/stages/train_twin.py
         - impc/stages/sections.py
+        - impc/reallog/config.py
+        - impc/imperative/config.py
+        - impc/baselines/config.py
+        - impc/evaluation/names.py
+        - impc/ingest/sources.py
+        - impc/scale/config.py
+        - impc/runtime.py
         - impc/config.py
         - impc/errors.py
         - impc/arrays.py
