@@ -30,7 +30,6 @@ from impc.reallog.twin.config import TwinConfig
 from impc.reallog.twin.data import fit_data
 from impc.reallog.twin.fit import Fit, FitData, fit_twin, predict_rate_change, windows
 from impc.reallog.twin.geometry import normalised_allocation, vehicle_geometry
-from impc.reallog.twin.identify import log_parameters
 from impc.sim.vehicle_file import IRIS
 
 LOGS = ("px4_real_flight_stabilized", "px4_sitl_mission_groundtruth")
@@ -45,7 +44,7 @@ def bench(where: Path) -> list[tuple[str, float, float, int]]:
     """(model, horizon s, RMSE rad/s, windows) on one log."""
     flight = read_flight(where)
     cfg = TwinConfig(bootstrap={"replicates": 0})
-    _ = log_parameters(flight, Path())  # geometry does not change rates; kept for parity
+    # the allocation only marks motor saturation; the Iris's X stands in for the geometry
     data, used = fit_data(
         flight, cfg, where, normalised_allocation(vehicle_geometry(IRIS.airframe, "iris"))
     )
