@@ -62,6 +62,9 @@ train:
     lr_network: 0.002
     supervised_weight: 1.0
     impc_coupling: decoupled      # impc: θ on classic samples, network on supervision (+ consistency)
+    fallback_ramp: 0.25           # denoiser envelope: blend the correction to zero from
+    fallback_margin: 0.25         #   (1 + margin) z_max to (1 + margin + ramp) z_max of the
+    fallback_hold_s: 1.0          #   training windows' z-scores, decaying back over hold_s (docs/TRAINING.md)
     consistency_weight: 0.0       # impc: dynamics-consistency on the network (0.1: 0.831 vs 0.828 held-out)
     consistency_start: 0.5
     initial_mass_factor: 1.5      # start 50 % off the truth
