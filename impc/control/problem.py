@@ -106,7 +106,8 @@ class Problem(NamedTuple):
 
 def _solve_mixer(M: Tensor, u: Tensor) -> Tensor:
     """v with ``M v = u`` over the last axis: u (..., 4) -> (..., 4)."""
-    return torch.linalg.solve(M, u.unsqueeze(-1)).squeeze(-1)
+    v: Tensor = torch.linalg.solve(M, u.unsqueeze(-1)).squeeze(-1)
+    return v
 
 
 _mixer_solve = LastCall(_solve_mixer)  # the hover reference is the same at every call
