@@ -214,6 +214,50 @@ stages:
       outs:
         - ${paths.models_dir}/twin/${key}
 
+  eval_twin:
+    foreach: ${train_twin.sources}
+    do:
+      cmd: impc-pipeline eval-twin --twin ${paths.models_dir}/twin/${key} --params pipeline/params.yaml
+      deps:
+        - ${paths.models_dir}/twin/${key}
+        - ${paths.real_dir}/${key}
+        - ${paths.samples_dir}
+        - ${paths.scenarios_dir}
+        - pipeline/vehicles
+        - impc/stages/eval_twin.py
+        - impc/stages/sections.py
+        - impc/reallog/px4_tracking.py
+        - impc/reallog/twin/config.py
+        - impc/evaluation
+        - impc/control
+        - impc/sim
+        - impc/sensors
+        - impc/estimation
+        - impc/dynamics
+        - impc/metrics
+        - impc/report
+        - impc/scale
+        - impc/io
+        - impc/imperative/config.py
+        - impc/reallog/config.py
+        - impc/baselines/config.py
+        - impc/ingest/sources.py
+        - impc/runtime.py
+        - impc/config.py
+        - impc/errors.py
+        - impc/arrays.py
+        - impc/__init__.py
+      params:
+        - pipeline/params.yaml:
+            - eval_twin
+            - executor
+            - paths.models_dir
+            - paths.real_dir
+            - paths.twin_dir
+            - paths.scenarios_dir
+      outs:
+        - ${paths.twin_dir}/${key}
+
   train_ppo:
     cmd: impc-pipeline train-ppo --params pipeline/params.yaml
     deps:

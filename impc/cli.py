@@ -290,8 +290,6 @@ def evaluate(
 
     Writes paths.reports_dir/ (metrics.json, table*.md/csv, *.png, report.md).
     """
-    from rich.console import Console
-
     if plant is not None:
         raise moved("eval --plant", "eval-rotorpy")
     if compare:
@@ -303,7 +301,7 @@ def evaluate(
     stage.check_models(cfg, paths)
     with _progress() as bar:
         stage.run(cfg, paths, _fly_tick(bar, bar.add_task("eval", total=None), "eval"))
-    Console().print(f"report: {paths.reports_dir / 'report.md'}")
+    typer.echo(f"report: {paths.reports_dir / 'report.md'}")
 
 
 @app.command("eval-rotorpy", cls=_config_keys(("EvalRotorPyConfig", "eval_rotorpy")))
@@ -313,8 +311,6 @@ def eval_rotorpy(
     set_: Annotated[list[str] | None, SET_OPT] = None,
 ) -> None:
     """Fly the variants in RotorPy; writes paths.rotorpy_dir/runs/ (RotorPy's flights)."""
-    from rich.console import Console
-
     from impc.rotorpy import available
 
     if not available():
@@ -325,22 +321,35 @@ def eval_rotorpy(
     stage.plan_cells(cfg, paths.scenarios_dir)
     stage.check_models(cfg, paths)
     with _progress() as bar:
-        task = bar.add_task("eval rotorpy", total=None)
-        stage.run(cfg, paths, _fly_tick(bar, task, "eval rotorpy"))
-    Console().print(f"flights: {paths.rotorpy_runs_dir / 'flights.csv'}")
+        stage.run(cfg, paths, _fly_tick(bar, bar.add_task("rotorpy", total=None), "eval rotorpy"))
+    typer.echo(f"flights: {paths.rotorpy_runs_dir / 'flights.csv'}")
+
+
+@app.command("eval-twin", cls=_config_keys(("EvalTwinConfig", "eval_twin")))
+@user_errors
+def eval_twin(
+    twin: Annotated[Path, typer.Option(help="a twin folder of train --variant twin")],
+    params: Annotated[Path, PARAMS_OPT] = Path("pipeline/params.yaml"),
+    set_: Annotated[list[str] | None, SET_OPT] = None,
+) -> None:
+    """Fly IMU+MPC (nominal) and IMU+MPC⁺ (the twin) on a twin; writes paths.twin_dir/NAME/."""
+    from impc.stages import eval_twin as stage
+
+    cfg, paths, twin_file, nominal = stage.load_config(params, twin, set_ or [])
+    with _progress() as bar:
+        stage.run(cfg, paths, twin, twin_file, nominal, _fly_tick(bar, bar.add_task(""), "twin"))
+    typer.echo(f"report: {paths.twin_dir / twin.resolve().name / 'report.md'}")
 
 
 @app.command("report-rotorpy")
 @user_errors
 def report_rotorpy(params: Annotated[Path, PARAMS_OPT] = Path("pipeline/params.yaml")) -> None:
     """Tabulate RotorPy's flights beside ours (no flying); writes paths.rotorpy_dir/report/."""
-    from rich.console import Console
-
     from impc.stages import report_rotorpy as stage
 
     paths = stage.load_config(params)
     stage.run(paths)
-    Console().print(f"report: {paths.rotorpy_report_dir / 'report.md'}")
+    typer.echo(f"report: {paths.rotorpy_report_dir / 'report.md'}")
 
 
 @app.command()
@@ -364,7 +373,6 @@ def simulate(
 ) -> None:
     """Fly one scenario closed loop; print settling time, RMSE, SSE; plot attitude vs time."""
     from rich.console import Console
-    from rich.table import Table
 
     from impc.stages import simulate as stage
 
@@ -373,15 +381,7 @@ def simulate(
     except ValueError:
         raise ConfigError(f"--controller must be pd or mpc, got {controller!r}") from None
     res = stage.run(scenario, seed, kind, figure, noise_free, vehicle)
-    m = res.metrics
-    table = Table(title=f"{res.scenario.name} ({kind.value}, seed {seed})")
-    for col in ("ST (s)", "RMSE (°)", "RMSE after ST (°)", "SSE (°)", "IMU (1e-3 rad)", "lost"):
-        table.add_column(col, justify="right")
-    table.add_row(
-        f"{m.settling_time_s:.3f}", f"{m.rmse_deg:.3f}", f"{m.rmse_after_settle_deg:.3f}",
-        f"{m.sse_deg:.3f}", f"{1e3 * m.imu_rmse_rad:.2f}", str(m.lost_control),
-    )  # fmt: skip
-    Console().print(table)
+    Console().print(stage.summary_table(res, kind, seed))
     typer.echo(f"figure: {res.figure}")
 
 

@@ -4,7 +4,7 @@ paths: {scenarios_dir: pipeline/scenarios, vehicle_file: pipeline/vehicles/iris.
   sources_file: pipeline/sources.yaml,
   samples_dir: datasets/samples, sim_dir: datasets/sim,
   real_dir: datasets/real, models_dir: datasets/models, reports_dir: datasets/reports,
-  rotorpy_dir: datasets/rotorpy}
+  rotorpy_dir: datasets/rotorpy, twin_dir: datasets/twin}
 executor: {kind: local, address: auto, num_cpus: 1, embedded_cpus: null, connect_timeout_s: 30,
   max_retries: 3, max_pending: 64}
 ingest:
@@ -61,6 +61,13 @@ train_twin:
     px4_real_flight_stabilized: {mass_kg: null}
     px4_sitl_mission_groundtruth: {mass_kg: 1.5, geometry_file: pipeline/vehicles/iris.yaml}
   fit: {coarse_points: 5, bootstrap: {replicates: 2}}
+eval_twin:
+  seed: 4242
+  seeds_per_cell: 1
+  nominal_file: pipeline/vehicles/iris.yaml
+  initial_cells: [tilt_20]
+  impulse_cells: []
+  step_cells: []
 train_ppo:
   total_timesteps: 4800
   n_envs: 16

@@ -11,6 +11,7 @@ paths:
   models_dir: datasets/models
   reports_dir: datasets/reports
   rotorpy_dir: datasets/rotorpy   # eval_rotorpy: runs/ (RotorPy flights); report_rotorpy: report/ (beside ours)
+  twin_dir: datasets/twin         # eval_twin: the controllers flown on each identified twin (NAME/)
 
 executor:                 # where generate, eval, eval_rotorpy and train_rounds fly (docs/SCALE.md);
   kind: local             # never changes the outputs. local: this process, no Ray | ray: each shard a Ray task
@@ -155,6 +156,14 @@ train_twin:               # `impc-pipeline train --variant twin --data datasets/
     delay_max_s: 0.06
     tau_max_s: 0.08
     bootstrap: {replicates: 40, blocks: 20, seed: 0, level: 0.95}
+
+eval_twin:                # `impc-pipeline eval-twin --twin datasets/models/twin/NAME`: fly on the twin
+  seed: 4242
+  seeds_per_cell: 10
+  nominal_file: pipeline/vehicles/iris.yaml  # what IMU+MPC believes without identification
+  initial_cells: [tilt_10, tilt_15, tilt_20]
+  impulse_cells: [impulse_10, impulse_15, impulse_20]
+  step_cells: [step_10, step_15, step_20]
 
 train_ppo:                # `impc-pipeline train-ppo`: RL baseline on the simulator
   total_timesteps: 600000

@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
@@ -21,7 +22,7 @@ from impc.scale.shards import shard_indices
 from impc.sim.config import FlightSpec, SimConfig
 from impc.sim.loop import fly_plant
 from impc.sim.plant import Controller, Estimator, EstimatorFactory, PlantFactory, SimResult
-from impc.sim.scenario import Scenario, WindSpec
+from impc.sim.scenario import Scenario, WindSpec, load_scenario
 from impc.sim.simulator import fly, rigid_body_plant
 
 
@@ -37,6 +38,20 @@ class Cell:
     level: float
     scenario: Scenario
     seed_index: int | None = None
+
+
+def table_cells(
+    initial: Sequence[str], impulse: Sequence[str], step: Sequence[str], scenarios_dir: Path
+) -> list[Cell]:
+    """The cells of Tables 1-2 from scenario names (``<scenarios_dir>/<name>.yaml``): level
+    = the initial roll (deg) or the gust speed (m/s)."""
+    cells: list[Cell] = []
+    for kind, names in (("initial", initial), ("impulse", impulse), ("step", step)):
+        for name in names:
+            sc = load_scenario(Path(scenarios_dir) / f"{name}.yaml")
+            level = sc.initial_euler_deg[0] if kind == "initial" else sc.wind.speed_m_s
+            cells.append(Cell(kind, float(level), sc))
+    return cells
 
 
 def eval_seed(stage_seed: int, cell_index: int, k: int) -> int:

@@ -21,7 +21,7 @@ from impc.control.mpc import MPCConfig
 from impc.dynamics.vehicle import VehicleParams
 from impc.errors import ConfigError, ImpcError
 from impc.evaluation.belief import fly_belief_sweep, worse_cells
-from impc.evaluation.grid import Cell, fly_cells
+from impc.evaluation.grid import Cell, fly_cells, table_cells
 from impc.evaluation.sweep import breaking_speeds, sweep_cells
 from impc.evaluation.variants import load, model_dir
 from impc.io.atomic import atomic_dir
@@ -41,7 +41,7 @@ from impc.report.tables import (
 from impc.scale.executor import open_executor
 from impc.scale.shards import shard_indices
 from impc.sim.config import SimConfig
-from impc.sim.scenario import Scenario, load_scenario
+from impc.sim.scenario import load_scenario
 from impc.sim.simulator import SimResult
 from impc.sim.vehicle_file import load_vehicle
 from impc.stages.sections import EvalConfig, Paths, load_stage
@@ -68,18 +68,9 @@ def load_config(params: Path, overrides: list[str] | None = None) -> tuple[EvalC
     return cfg, paths
 
 
-def _level(kind: str, sc: Scenario) -> float:
-    return float(sc.initial_euler_deg[0]) if kind == "initial" else float(sc.wind.speed_m_s)
-
-
 def plan_cells(cfg: EvalConfig, scenarios_dir: Path) -> list[Cell]:
     """Every cell of the tables and the sweep, scenarios validated."""
-    cells: list[Cell] = []
-    for kind, names in (("initial", cfg.initial_cells), ("impulse", cfg.impulse_cells),
-                        ("step", cfg.step_cells)):  # fmt: skip
-        for name in names:
-            sc = load_scenario(scenarios_dir / f"{name}.yaml")
-            cells.append(Cell(kind, _level(kind, sc), sc))
+    cells = table_cells(cfg.initial_cells, cfg.impulse_cells, cfg.step_cells, scenarios_dir)
     for kind, name in (("impulse", cfg.sweep.impulse), ("step", cfg.sweep.step)):
         cells += sweep_cells(
             kind, load_scenario(scenarios_dir / f"{name}.yaml"), cfg.sweep.speeds_m_s

@@ -59,6 +59,9 @@ class Paths(StrictConfig):
     rotorpy_dir: Path = Field(
         Path("datasets/rotorpy"), description="eval_rotorpy (runs/), report_rotorpy (report/)"
     )
+    twin_dir: Path = Field(
+        Path("datasets/twin"), description="eval_twin: the controllers flown on twin NAME (NAME/)"
+    )
     executor: ExecutorConfig = Field(
         default_factory=ExecutorConfig, description="from section executor (not a paths key)"
     )
@@ -226,6 +229,20 @@ class TwinVehicleConfig(StrictConfig):
     )
 
 
+class EvalTwinConfig(StrictConfig):
+    """Section ``eval_twin`` of ``params.yaml``: the controllers flown on an identified twin."""
+
+    seed: int = Field(description="stage seed (the cells' flights, as in eval)")
+    seeds_per_cell: int = Field(10, ge=1, description="flights per cell")
+    batch_size: int | None = Field(None, ge=1, description="flights per shard (null: one)")
+    nominal_file: Path | None = Field(
+        None, description="the vehicle IMU+MPC believes without identification (null: the Iris)"
+    )
+    initial_cells: list[str] = Field(description="scenarios of the initial-attitude cells")
+    impulse_cells: list[str] = Field(description="scenarios of the impulse-gust cells")
+    step_cells: list[str] = Field(description="scenarios of the step-gust cells")
+
+
 class TrainTwinConfig(StrictConfig):
     """Section ``train_twin`` of ``params.yaml``."""
 
@@ -317,6 +334,7 @@ __all__ = [
     "DrydenConfig",
     "EvalConfig",
     "EvalRotorPyConfig",
+    "EvalTwinConfig",
     "GenerateConfig",
     "IngestConfig",
     "NoiseConfig",

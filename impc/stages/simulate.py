@@ -9,6 +9,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import StrEnum
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -80,4 +81,19 @@ def run(
     return SimulateResult(sc, m, figure, sim)
 
 
-__all__ = ["DEFAULT_SCENARIO", "ControllerKind", "SimulateResult", "run"]
+def summary_table(res: SimulateResult, kind: ControllerKind, seed: int) -> Any:
+    """The flight's metrics as a rich table (what ``impc-pipeline simulate`` prints)."""
+    from rich.table import Table
+
+    m = res.metrics
+    table = Table(title=f"{res.scenario.name} ({kind.value}, seed {seed})")
+    for col in ("ST (s)", "RMSE (°)", "RMSE after ST (°)", "SSE (°)", "IMU (1e-3 rad)", "lost"):
+        table.add_column(col, justify="right")
+    table.add_row(
+        f"{m.settling_time_s:.3f}", f"{m.rmse_deg:.3f}", f"{m.rmse_after_settle_deg:.3f}",
+        f"{m.sse_deg:.3f}", f"{1e3 * m.imu_rmse_rad:.2f}", str(m.lost_control),
+    )  # fmt: skip
+    return table
+
+
+__all__ = ["DEFAULT_SCENARIO", "ControllerKind", "SimulateResult", "run", "summary_table"]

@@ -1,0 +1,68 @@
+"""``impc-pipeline eval-twin``: both rows flown on a twin, the same bytes twice, clear errors."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import yaml
+from typer.testing import CliRunner
+
+from impc.cli import app
+from tests.unit.reallog.conftest import write_vehicle_file
+
+REPO = Path(__file__).parents[3]
+
+
+def _setup(tmp: Path) -> tuple[Path, Path]:
+    twin = tmp / "models" / "twin" / "small_quad"
+    twin.mkdir(parents=True)
+    write_vehicle_file(twin / "vehicle.yaml")  # 0.6 kg, 0.3x the Iris inertia, lag and delay
+    (twin / "twin.json").write_text("{}", encoding="utf-8")
+    scenarios = tmp / "scenarios"
+    scenarios.mkdir()
+    sc = yaml.safe_load((REPO / "pipeline" / "scenarios" / "tilt_20.yaml").read_text())
+    sc["duration_s"] = 1.5
+    (scenarios / "tilt_20.yaml").write_text(yaml.safe_dump(sc), encoding="utf-8")
+    params = tmp / "params.yaml"
+    doc = {
+        "paths": {"scenarios_dir": str(scenarios), "real_dir": str(tmp / "real"),
+                  "twin_dir": str(tmp / "twin")},
+        "eval_twin": {"seed": 4242, "seeds_per_cell": 2,
+                      "nominal_file": str(REPO / "pipeline" / "vehicles" / "iris.yaml"),
+                      "initial_cells": ["tilt_20"], "impulse_cells": [], "step_cells": []},
+    }  # fmt: skip
+    params.write_text(yaml.safe_dump(doc), encoding="utf-8")
+    return twin, params
+
+
+def test_both_rows_fly_on_the_twin_and_repeat_their_bytes(tmp_path: Path) -> None:
+    twin, params = _setup(tmp_path)
+    args = ["eval-twin", "--twin", str(twin), "--params", str(params)]
+    first = CliRunner().invoke(app, args)
+    assert first.exit_code == 0, first.output
+    out = tmp_path / "twin" / "small_quad"
+    metrics = json.loads((out / "metrics.json").read_text())
+    rows = {r["controller"]: r for r in metrics["rows"]}
+    assert set(rows) == {"IMU+MPC (nominal)", "IMU+MPC⁺ (twin)"}
+    assert all(r["lost"] == "0/2" for r in rows.values())
+    # the MPC believing the Iris (2.5x the mass, 3.3x the inertia) flies the small quad
+    # otherwise than the one believing it
+    assert rows["IMU+MPC (nominal)"]["RMSE (°)"] != rows["IMU+MPC⁺ (twin)"]["RMSE (°)"]
+    assert "not_measured" in metrics["log_attitude_tracking"]  # no ingested flight here
+    report = (out / "report.md").read_text()
+    assert "motor lag 15.0 ms, control delay 8.0 ms" in report
+    flights = (out / "flights.csv").read_bytes()
+    again = CliRunner().invoke(app, args)
+    assert again.exit_code == 0, again.output
+    assert (out / "flights.csv").read_bytes() == flights
+
+
+def test_a_folder_without_a_twin_is_a_one_line_error(tmp_path: Path) -> None:
+    _, params = _setup(tmp_path)
+    res = CliRunner().invoke(app, ["eval-twin", "--twin", str(tmp_path), "--params", str(params)])
+    assert res.exit_code == 1
+    assert res.output.strip().splitlines() == [
+        f"error: {tmp_path}: no vehicle.yaml (run `impc-pipeline train --variant twin`)"
+    ]
+    assert not (tmp_path / "twin").exists()
