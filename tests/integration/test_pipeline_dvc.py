@@ -47,9 +47,13 @@ def smoke(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return repo
 
 
-def metrics_cells(metrics: dict[str, dict[str, object]], variant: str) -> int:
-    """Cells of ``variant`` in metrics.json (its keys other than the breaking speeds)."""
-    return sum(not k.startswith("breaking_speed_") for k in metrics[variant])
+def flown_cells(metrics: dict[str, dict[str, object]], *variants: str) -> int:
+    """Cells of metrics.json in which every one of ``variants`` kept a flight (has a mean)."""
+    cells = [k for k in metrics[variants[0]] if not k.startswith("breaking_speed_")]
+    return sum(
+        all(metrics[v].get(c, {}).get("imu_rmse_rad_mean") is not None for v in variants)  # type: ignore[attr-defined]
+        for c in cells
+    )
 
 
 def test_smoke_pipeline_produces_the_report(smoke: Path) -> None:
@@ -62,7 +66,7 @@ def test_smoke_pipeline_produces_the_report(smoke: Path) -> None:
     assert metrics["imu_mpc"]["initial_20"]["flights"] == 2
     verdict = metrics["attitude_estimation_learned_vs_classic_and_filters"]
     assert set(verdict) == {"imu_plus_mpc", "impc"}
-    assert verdict["impc"]["cells"] == metrics_cells(metrics, "imu_mpc")
+    assert verdict["impc"]["cells"] == flown_cells(metrics, "imu_mpc", "impc")
     for variant in ("imu_plus", "mpc_plus", "impc", "ppo"):
         assert (smoke / "datasets" / "models" / variant).is_dir()
 
