@@ -189,7 +189,7 @@ eval:
     speeds_m_s: [10, 15, 20, 25, 30, 35, 40, 45, 50, 60]
   # IMU+MPC flown believing these x the true mass and inertia, in the cells where iMPC is
   # worse than IMU+MPC: the control gap's cause (report "Where iMPC is worse")
-  belief_factors: [1.0, 1.25, 1.5, 1.75]   # 1.9 x the Iris mass is more than its rotors lift
+  belief_factors: [1.0, 1.25, 1.5, 1.75]   # above 1.92 x the Iris mass its rotors cannot hover
 
 eval_rotorpy:             # `impc-pipeline eval-rotorpy`: the variants in RotorPy (docs/ROTORPY.md)
   seed: 4242              # = eval.seed (flight seeds follow the cell's index in the grid)

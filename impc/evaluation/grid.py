@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from collections import Counter
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -52,6 +53,13 @@ def table_cells(
             level = sc.initial_euler_deg[0] if kind == "initial" else sc.wind.speed_m_s
             cells.append(Cell(kind, float(level), sc))
     return cells
+
+
+def shard_count(cells: Sequence[Cell], seeds: int, shard_flights: int | None) -> int:
+    """Shards one variant's ``seeds`` flights per cell of ``cells`` are flown in (one batch
+    per duration, cut into ``shard_flights``): the total of a progress bar."""
+    sizes = Counter(c.scenario.duration_s for c in cells)
+    return sum(len(shard_indices([0] * (n * seeds), shard_flights)) for n in sizes.values())
 
 
 def eval_seed(stage_seed: int, cell_index: int, k: int) -> int:
@@ -354,6 +362,7 @@ __all__ = [
     "fly_cell_batch",
     "fly_cells",
     "fly_grid",
+    "shard_count",
     "step_runtime_ms",
     "with_speed",
 ]

@@ -18,6 +18,7 @@ import numpy.typing as npt
 
 from impc.arrays import F64
 from impc.errors import LogError
+from impc.metrics.attitude import wrap_deg
 
 _TOPICS = ("vehicle_attitude", "vehicle_attitude_setpoint", "vehicle_land_detected")
 
@@ -67,12 +68,6 @@ def _in_air(
     return air
 
 
-def _wrap(a: F64) -> F64:
-    """Angles to [-π, π)."""
-    out: F64 = (a + np.pi) % (2 * np.pi) - np.pi
-    return out
-
-
 def attitude_tracking(ulog_path: Path) -> AttitudeTracking:
     """The attitude tracking of the log at ``ulog_path`` in the air.
 
@@ -110,8 +105,8 @@ def attitude_tracking(ulog_path: Path) -> AttitudeTracking:
         in_air_s=span_s,
         samples=int(use.sum()),
         angle_rmse_deg=float(np.degrees(np.sqrt(np.mean(angle**2)))),
-        roll_rmse_deg=float(np.degrees(np.sqrt(np.mean(_wrap(r - r_d) ** 2)))),
-        pitch_rmse_deg=float(np.degrees(np.sqrt(np.mean(_wrap(p - p_d) ** 2)))),
+        roll_rmse_deg=float(np.sqrt(np.mean(wrap_deg(np.degrees(r - r_d)) ** 2))),
+        pitch_rmse_deg=float(np.sqrt(np.mean(wrap_deg(np.degrees(p - p_d)) ** 2))),
         setpoint_rate_hz=float(in_span.sum() / span_s) if span_s > 0 else 0.0,
     )
 

@@ -10,7 +10,6 @@ temporary folder and renamed when complete.
 from __future__ import annotations
 
 import json
-from collections import Counter
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -21,7 +20,7 @@ from impc.control.mpc import MPCConfig
 from impc.dynamics.vehicle import VehicleParams
 from impc.errors import ConfigError, ImpcError
 from impc.evaluation.belief import fly_belief_sweep, worse_cells
-from impc.evaluation.grid import Cell, fly_cells, table_cells
+from impc.evaluation.grid import Cell, fly_cells, shard_count, table_cells
 from impc.evaluation.sweep import breaking_speeds, sweep_cells
 from impc.evaluation.variants import load, model_dir
 from impc.io.atomic import atomic_dir
@@ -39,7 +38,6 @@ from impc.report.tables import (
     write_table,
 )
 from impc.scale.executor import open_executor
-from impc.scale.shards import shard_indices
 from impc.sim.config import SimConfig
 from impc.sim.scenario import load_scenario
 from impc.sim.simulator import SimResult
@@ -96,7 +94,7 @@ def run(
     cells = plan_cells(cfg, paths.scenarios_dir)
     flyables = [load(v, paths.models_dir, guess, MPCConfig()) for v in cfg.variants]
     sim = SimConfig(imu=vehicle.imu)
-    per_variant = _shards(cells, cfg)
+    per_variant = shard_count(cells, cfg.seeds_per_cell, cfg.batch_size)
     finished = 0
 
     def shard_done(i: int) -> None:
@@ -203,14 +201,6 @@ def _claim_text(check: pl.DataFrame) -> str:
     return head + "\n" + to_markdown(check)
 
 
-def _shards(cells: list[Cell], cfg: EvalConfig) -> int:
-    """Shards one variant's flights of ``cells`` are flown in (for the progress bar)."""
-    sizes = Counter(c.scenario.duration_s for c in cells)
-    return sum(
-        len(shard_indices([0] * (n * cfg.seeds_per_cell), cfg.batch_size)) for n in sizes.values()
-    )
-
-
 def _fly_beliefs(
     cfg: EvalConfig,
     paths: Paths,
@@ -222,7 +212,8 @@ def _fly_beliefs(
     """IMU+MPC at each believed factor in ``cells`` (the flights of ``impc.evaluation.belief``)."""
     if not cells or not cfg.belief_factors:
         return pl.DataFrame()
-    done, total = 0, _shards(cells, cfg) * len(cfg.belief_factors)
+    done = 0
+    total = shard_count(cells, cfg.seeds_per_cell, cfg.batch_size) * len(cfg.belief_factors)
 
     def shard_done(_: int) -> None:
         nonlocal done

@@ -19,7 +19,6 @@ twin_table.{md,csv}, metrics.json, report.md.
 from __future__ import annotations
 
 import json
-from collections import Counter
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -30,7 +29,7 @@ from impc.control.closed_loop import MPCController
 from impc.control.mpc import MPCConfig
 from impc.dynamics.vehicle import VehicleParams
 from impc.errors import ImpcError, LogError
-from impc.evaluation.grid import fly_cells, table_cells
+from impc.evaluation.grid import fly_cells, shard_count, table_cells
 from impc.evaluation.names import Variant
 from impc.evaluation.variants import Flyable
 from impc.io.atomic import atomic_dir
@@ -38,7 +37,6 @@ from impc.io.reader import read_metadata
 from impc.reallog.px4_tracking import attitude_tracking
 from impc.report.tables import aggregate, plus_minus, to_markdown, write_table
 from impc.scale.executor import open_executor
-from impc.scale.shards import shard_indices
 from impc.sim.config import SimConfig
 from impc.sim.plant import Controller
 from impc.sim.vehicle_file import VehicleFile, load_vehicle
@@ -112,10 +110,7 @@ def run(
     cells = table_cells(cfg.initial_cells, cfg.impulse_cells, cfg.step_cells, paths.scenarios_dir)
     believed = {Variant.IMU_MPC: nominal.airframe, Variant.IMU_MPC_PLUS: twin.airframe}
     flyables = [Flyable(v, _controller(b), None, b) for v, b in believed.items()]
-    sizes = Counter(c.scenario.duration_s for c in cells)
-    total = len(flyables) * sum(
-        len(shard_indices([0] * (n * cfg.seeds_per_cell), cfg.batch_size)) for n in sizes.values()
-    )
+    total = len(flyables) * shard_count(cells, cfg.seeds_per_cell, cfg.batch_size)
     done = 0
 
     def shard_done(_: int) -> None:
@@ -160,6 +155,8 @@ def _report(
         f"IMU+MPC⁺ (twin) believes the twin. {cfg.seeds_per_cell} seeds per cell (mean ± "
         "std over the flights that kept control).\n",
         to_markdown(table),
+        "✗: no flight of the cell gave a value (for ST: none settled within the flight; lost "
+        "flights are counted in `lost`).\n",
         "## The log's own controller\n",
     ]
     if "not_measured" in tracking:

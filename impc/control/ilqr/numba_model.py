@@ -35,6 +35,15 @@ NV = 16
 Num = npt.NDArray[Any]  # float64, or complex128 for the complex step (rk4_vjp)
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def net_moment(J: Num, u: Num, p: Any, q: Any, r: Any) -> tuple[Any, Any, Any]:
+    """The body moment ``τ − ω × Jω`` (3 components) for body rate (p, q, r), wrench u."""
+    jw0 = J[0, 0] * p + J[0, 1] * q + J[0, 2] * r
+    jw1 = J[1, 0] * p + J[1, 1] * q + J[1, 2] * r
+    jw2 = J[2, 0] * p + J[2, 1] * q + J[2, 2] * r
+    return u[1] - (q * jw2 - r * jw1), u[2] - (r * jw0 - p * jw2), u[3] - (p * jw1 - q * jw0)
+
+
 @njit(cache=True, error_model="numpy")
 def derivative(x: F64, u: F64, inv_mass: float, J: F64, Jinv: F64, g: float, out: F64) -> None:
     """Write ``out = f(x, u)`` (12,) for one state x (12,) and wrench u (4,)."""
@@ -52,12 +61,7 @@ def derivative(x: F64, u: F64, inv_mass: float, J: F64, Jinv: F64, g: float, out
     out[6] = a_t * (cp * stcf + sp * sf)
     out[7] = a_t * (sp * stcf - cp * sf)
     out[8] = a_t * (ct * cf) - g
-    jw0 = J[0, 0] * p + J[0, 1] * q + J[0, 2] * r
-    jw1 = J[1, 0] * p + J[1, 1] * q + J[1, 2] * r
-    jw2 = J[2, 0] * p + J[2, 1] * q + J[2, 2] * r
-    m0 = u[1] - (q * jw2 - r * jw1)
-    m1 = u[2] - (r * jw0 - p * jw2)
-    m2 = u[3] - (p * jw1 - q * jw0)
+    m0, m1, m2 = net_moment(J, u, p, q, r)
     for i in range(3):
         out[9 + i] = Jinv[i, 0] * m0 + Jinv[i, 1] * m1 + Jinv[i, 2] * m2
 
@@ -340,12 +344,7 @@ def rk4_vjp(
             continue
         ub[4] -= inv_mass * u[0] * tz
         p, q, r = ws[_XS, 9], ws[_XS, 10], ws[_XS, 11]
-        jw0 = J[0, 0] * p + J[0, 1] * q + J[0, 2] * r
-        jw1 = J[1, 0] * p + J[1, 1] * q + J[1, 2] * r
-        jw2 = J[2, 0] * p + J[2, 1] * q + J[2, 2] * r
-        m0 = u[1] - (q * jw2 - r * jw1)
-        m1 = u[2] - (r * jw0 - p * jw2)
-        m2 = u[3] - (p * jw1 - q * jw0)
+        m0, m1, m2 = net_moment(J, u, p, q, r)
         for j in range(3):
             mb[j] = Jinv[0, j] * kb[9] + Jinv[1, j] * kb[10] + Jinv[2, j] * kb[11]
             mb[3 + 3 * j] += kb[9 + j] * m0
