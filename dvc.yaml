@@ -70,7 +70,7 @@ stages:
       - ${paths.real_dir}
 
   train:
-    foreach: [imu_plus, mpc_plus, impc]
+    foreach: [imu_plus, imu_plus_start, mpc_plus, impc]
     do:
       cmd: impc-pipeline train --variant ${item} --params pipeline/params.yaml
       deps:
@@ -294,6 +294,7 @@ stages:
       - ${paths.vehicle_file}
       - ${paths.scenarios_dir}
       - ${paths.models_dir}/imu_plus
+      - ${paths.models_dir}/imu_plus_start
       - ${paths.models_dir}/mpc_plus
       - ${paths.models_dir}/impc
       - ${paths.models_dir}/ppo
@@ -409,6 +410,8 @@ metrics:
 
 plots:
   - ${paths.models_dir}/imu_plus/curves.csv:
+      x: iteration
+  - ${paths.models_dir}/imu_plus_start/curves.csv:
       x: iteration
   - ${paths.models_dir}/mpc_plus/curves.csv:
       x: iteration

@@ -191,7 +191,7 @@ def _fly_tick(bar: Any, task: Any, label: str) -> Callable[[str, int, int], None
 @app.command(cls=_config_keys(("TrainStageConfig", "train")))
 @user_errors
 def train(
-    variant: Annotated[str, typer.Option(help="imu_plus, mpc_plus, impc or twin")] = "mpc_plus",
+    variant: Annotated[str, typer.Option(help="imu_plus(_start) mpc_plus impc twin")] = "mpc_plus",
     objective: Annotated[
         str | None, typer.Option(help="bilevel or replay (default: train.trainer.objective)")
     ] = None,
@@ -213,8 +213,8 @@ def train(
         return typer.echo(f"wrote {twin.run(*twin.load_config(params, set_ or []), data)}")
     if variant in MOVED_VARIANTS:
         raise moved(f"train --variant {variant}", MOVED_VARIANTS[variant])
-    if variant not in ("imu_plus", "mpc_plus", "impc"):
-        raise ConfigError(f"--variant must be imu_plus, mpc_plus, impc or twin, got {variant!r}")
+    if variant not in (known := ("imu_plus", "imu_plus_start", "mpc_plus", "impc")):
+        raise ConfigError(f"--variant must be {', '.join(known)} or twin, got {variant!r}")
     if objective not in (None, "bilevel", "replay"):
         raise ConfigError(f"--objective must be bilevel or replay, got {objective!r}")
     from impc.stages import train as stage

@@ -68,6 +68,7 @@ train:
     fallback_hold_s: 1.0          #   training windows' z-scores, decaying back over hold_s (docs/TRAINING.md)
     consistency_weight: 0.0       # impc: dynamics-consistency on the network (0.1: 0.831 vs 0.828 held-out)
     consistency_start: 0.5
+    start_bias_samples: 4         # imu_plus_start: the first control period's gyro samples (docs/TRAINING.md)
     initial_mass_factor: 1.5      # start 50 % off the truth
     initial_inertia_factor: 1.5
     learn_off_diagonal: true
@@ -177,7 +178,9 @@ eval:
   seed: 4242
   seeds_per_cell: 10
   # the paper's rows, then the AHRS filters with the same MPC (docs/ESTIMATORS.md)
-  variants: [imu_mpc, imu_plus_mpc, imu_mpc_plus, impc, ppo, madgwick_mpc, mahony_mpc, fusion_mpc]
+  # and IMU⁺(start): the denoiser on gyro less each flight's start bias (docs/TRAINING.md)
+  variants: [imu_mpc, imu_plus_mpc, imu_mpc_plus, impc, ppo, madgwick_mpc, mahony_mpc, fusion_mpc,
+             imu_plus_start_mpc]
   mass_factor: 1.5        # the initial guess IMU+MPC and IMU+ +MPC fly with
   inertia_factor: 1.5
   initial_cells: [tilt_10, tilt_15, tilt_20]

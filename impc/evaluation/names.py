@@ -10,6 +10,7 @@ class Variant(StrEnum):
 
     IMU_MPC = "imu_mpc"
     IMU_PLUS_MPC = "imu_plus_mpc"
+    IMU_PLUS_START_MPC = "imu_plus_start_mpc"
     IMU_MPC_PLUS = "imu_mpc_plus"
     IMPC = "impc"
     PPO = "ppo"
@@ -22,6 +23,7 @@ class Variant(StrEnum):
 MODEL_OF: dict[Variant, str | None] = {
     Variant.IMU_MPC: None,
     Variant.IMU_PLUS_MPC: "imu_plus",
+    Variant.IMU_PLUS_START_MPC: "imu_plus_start",
     Variant.IMU_MPC_PLUS: "mpc_plus",
     Variant.IMPC: "impc",
     Variant.PPO: "ppo",

@@ -4,6 +4,7 @@
 |---|---|---|
 | ``imu_mpc`` (IMU+MPC) | classic strapdown integrator | initial guess |
 | ``imu_plus_mpc`` (IMU⁺+MPC) | denoiser trained alone (``models/imu_plus``) | initial guess |
+| ``imu_plus_start_mpc`` | the same, on start-debiased gyro (``models/imu_plus_start``) | guess |
 | ``imu_mpc_plus`` (IMU+MPC⁺) | classic strapdown integrator | learned (``models/mpc_plus``) |
 | ``impc`` (iMPC) | denoiser learned jointly (``models/impc``) | learned jointly (``models/impc``) |
 | ``ppo`` (RL) | classic strapdown integrator | — (policy in ``models/ppo``) |
@@ -118,7 +119,7 @@ def load(variant: Variant, models_dir: Path, guess: VehicleParams, mpc: MPCConfi
     if variant in (Variant.IMU_MPC_PLUS, Variant.IMPC):
         assert folder is not None
         believed = learned_vehicle(folder, guess)
-    if variant in (Variant.IMU_PLUS_MPC, Variant.IMPC):
+    if variant in (Variant.IMU_PLUS_MPC, Variant.IMU_PLUS_START_MPC, Variant.IMPC):
         assert folder is not None
         estimator = learned_estimator(folder)
         rate = learned_fallback_rate(folder)

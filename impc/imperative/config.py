@@ -91,7 +91,7 @@ class StartRateConfig(StrictConfig):
         return steady_gain(self.gyro_white_rad_sqrt_s, self.process_rad_s_sqrt_s, dt_imu_s)
 
 
-Variant = Literal["imu_plus", "mpc_plus", "impc"]
+Variant = Literal["imu_plus", "imu_plus_start", "mpc_plus", "impc"]
 
 
 Objective = Literal["replay", "bilevel"]
@@ -103,7 +103,10 @@ Coupling = Literal["decoupled", "joint"]
 class TrainerConfig(StrictConfig):
     """How to train one variant."""
 
-    variant: Variant = Field("mpc_plus", description="imu_plus | mpc_plus | impc")
+    variant: Variant = Field(
+        "mpc_plus",
+        description="imu_plus | imu_plus_start (imu_plus on start-debiased gyro) | mpc_plus | impc",
+    )
     objective: Objective = Field("replay", description="replay (logged u) | bilevel (d-MPC)")
     seed: int = Field(0, description="seed of the network init and of step subsampling")
     iterations: int = Field(400, ge=1, description="optimiser iterations")
@@ -151,14 +154,30 @@ class TrainerConfig(StrictConfig):
     fallback_hold_s: float = Field(
         1.0, ge=0, description="denoiser: a fall-back decays back to the network over this, s"
     )
+    start_bias_samples: int = Field(
+        4,
+        ge=2,
+        description="imu_plus_start: gyro samples at each flight's start (its first control "
+        "period) whose line through zero rate at t = 0 gives the flight's gyro bias",
+    )
     start_rate: StartRateConfig = Field(default_factory=StartRateConfig)
     loss: LossConfig = Field(default_factory=LossConfig)
     denoiser: DenoiserConfig = Field(default_factory=DenoiserConfig)
 
     @property
+    def supervised_only(self) -> bool:
+        """Whether only the denoiser is trained, on ground truth (imu_plus, imu_plus_start)."""
+        return self.variant in ("imu_plus", "imu_plus_start")
+
+    @property
     def learns_params(self) -> bool:
         """Whether mass and inertia are trained."""
-        return self.variant != "imu_plus"
+        return not self.supervised_only
+
+    @property
+    def network_start_bias_samples(self) -> int:
+        """The denoiser's ``start_bias_samples`` (0 but for imu_plus_start)."""
+        return self.start_bias_samples if self.variant == "imu_plus_start" else 0
 
     @property
     def uses_denoiser(self) -> bool:

@@ -7,6 +7,11 @@ decoder the correction ``c_i = [s_ω δω_i, s_f δf_i]`` (``s`` fixed output sc
 m/s²) and the corrected sample is ``z_i + c_i``. An optional head predicts per-channel
 log-variances of the corrected sample. The decoder's last layer starts at zero, so a fresh
 network is the classic integrator; every other weight is randomly initialised from the seed.
+
+With ``start_bias_samples = n > 0`` (variant ``imu_plus_start``) each flight's gyro first
+loses its start-of-flight bias, fitted over its first ``n`` samples
+(:mod:`impc.estimation.start_bias`: the flight starts at rest in rate), and the network
+corrects the debiased samples; ``n = 0`` is the paper's denoiser.
 """
 
 from __future__ import annotations
@@ -18,6 +23,7 @@ import torch
 from torch import Tensor, nn
 
 from impc.dynamics.state import GRAVITY_M_S2
+from impc.estimation.start_bias import intercept_weights
 from impc.imperative.config import DenoiserConfig
 
 
@@ -26,7 +32,8 @@ class Denoised(NamedTuple):
 
     Attributes:
         imu: (..., n, 6) corrected [gyro rad/s, accel m/s²].
-        correction: (..., n, 6) the added correction.
+        correction: (..., n, 6) the added correction (``imu`` minus the raw samples: the
+            start bias included).
         log_var: (..., n, 6) predicted log-variance (rad²/s², m²/s⁴), or None.
     """
 
@@ -48,11 +55,18 @@ class ImuDenoiser(nn.Module):
     Args:
         config: architecture.
         dtype: parameter dtype (default: ``config.dtype``).
+        start_bias_samples: gyro samples of each flight's start its bias is fitted over
+            (0: none, the paper's denoiser).
     """
 
-    def __init__(self, config: DenoiserConfig, dtype: torch.dtype | None = None) -> None:
+    def __init__(
+        self, config: DenoiserConfig, dtype: torch.dtype | None = None, start_bias_samples: int = 0
+    ) -> None:
         super().__init__()
         self.config = config
+        self.start_bias_samples = start_bias_samples
+        if start_bias_samples:
+            _ = intercept_weights(start_bias_samples)  # validates n >= 2
         w, e, d = config.window, config.encoder_width, config.decoder_width
         self.encoder = _mlp([6 * w, e, e, e])
         self.decoder = nn.Sequential(nn.Linear(e, d), nn.GELU(), nn.Linear(d, 6))
@@ -67,6 +81,22 @@ class ImuDenoiser(nn.Module):
         self.to(dtype)
         self.dtype: torch.dtype = dtype
 
+    def start_bias(self, imu: Tensor) -> Tensor:
+        """The start bias (..., 6) of whole flights ``imu`` (..., n, 6): gyro fitted over the
+        first ``start_bias_samples`` samples, accelerometer 0 (zeros when there is none)."""
+        bias = imu.new_zeros(*imu.shape[:-2], 6)
+        n = self.start_bias_samples
+        if n:
+            w = torch.from_numpy(intercept_weights(n)).to(imu.dtype)
+            bias[..., :3] = torch.einsum("n,...nc->...c", w, imu[..., :n, :3])
+        return bias
+
+    def debias(self, imu: Tensor) -> Tensor:
+        """Whole flights ``imu`` (..., n, 6) less their start bias (``imu`` itself if none)."""
+        if not self.start_bias_samples:
+            return imu
+        return imu - self.start_bias(imu).unsqueeze(-2)
+
     def windows(self, imu: Tensor) -> Tensor:
         """Normalised causal windows (..., n, 6W) of raw samples (..., n, 6)."""
         # imu: (..., n, 6)
@@ -79,10 +109,12 @@ class ImuDenoiser(nn.Module):
         return win.transpose(-1, -2).reshape(*imu.shape[:-1], 6 * W)
 
     def forward(self, imu: Tensor) -> Denoised:
-        """Correct raw samples ``imu`` (..., n, 6) [gyro rad/s, accel m/s²].
+        """Correct whole flights' raw samples ``imu`` (..., n, 6) [gyro rad/s, accel m/s²].
 
         The network runs in its own dtype; the correction is added in ``imu``'s."""
-        return self.correct(imu, self.windows(imu.to(self.dtype)))
+        x = self.debias(imu)
+        out = self.correct(x, self.windows(x.to(self.dtype)))
+        return out if x is imu else Denoised(out.imu, out.imu - imu, out.log_var)
 
     def correct(self, imu: Tensor, windows: Tensor) -> Denoised:
         """Correct samples ``imu`` (..., 6) given their normalised windows (..., 6W)."""

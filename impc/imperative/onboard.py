@@ -2,9 +2,12 @@
 
 Each 50 Hz control period the simulator hands over the period's raw samples; they are
 corrected by the denoiser over causal windows (the same windows, replicate-padded at the
-flight start, that training used) and integrated by the classic strapdown kernel. Where the
-model's ``learned_params.json`` holds an ``input_envelope``, a window outside it blends its
-correction toward zero (:mod:`impc.imperative.envelope`): the classic integration.
+flight start, that training used) and integrated by the classic strapdown kernel. A denoiser
+with a start bias (``imu_plus_start``) fits it on the first period's samples, the moment they
+arrive, and takes it off every sample of the flight, those included (training did the same).
+Where the model's ``learned_params.json`` holds an ``input_envelope``, a window outside it
+blends its correction toward zero (:mod:`impc.imperative.envelope`): the classic integration
+(of the start-debiased samples: the start bias is physics, not the network, and stays).
 """
 
 from __future__ import annotations
@@ -20,7 +23,8 @@ from safetensors.torch import load_file
 from impc.arrays import F64
 from impc.errors import ImpcError
 from impc.estimation.strapdown_fast import FastStrapdown
-from impc.imperative.denoiser import DenoiserConfig, ImuDenoiser
+from impc.imperative.config import TrainerConfig
+from impc.imperative.denoiser import ImuDenoiser
 from impc.imperative.envelope import InputEnvelope, blend
 from impc.sim.simulator import EstimatorFactory
 
@@ -35,14 +39,14 @@ def load_denoiser(folder: Path) -> ImuDenoiser:
     folder = Path(folder)
     try:
         snap = json.loads((folder / CONFIG_FILE).read_text(encoding="utf-8"))
-        cfg = DenoiserConfig.model_validate(snap["trainer"]["denoiser"])
+        trainer = TrainerConfig.model_validate(snap["trainer"])
         weights = load_file(str(folder / WEIGHTS_FILE))
     except (OSError, KeyError, ValueError) as exc:
         raise ImpcError(f"cannot load the denoiser ({type(exc).__name__}: {exc})", folder) from None
     state = {k.removeprefix(_PREFIX): v for k, v in weights.items() if k.startswith(_PREFIX)}
     if not state:
         raise ImpcError("the model has no denoiser weights", folder)
-    net = ImuDenoiser(cfg)
+    net = ImuDenoiser(trainer.denoiser, start_bias_samples=trainer.network_start_bias_samples)
     net.load_state_dict(state)
     net.eval()
     return net
@@ -67,7 +71,8 @@ def fallback_weights(net: ImuDenoiser, envelope: InputEnvelope, imu: F64, dt_s: 
     """Held fall-back weight α̃ (B, n) of every sample of whole flights ``imu`` (B, n, 6),
     ``dt_s`` apart: the weights :class:`DenoisedStrapdown` applies to them, block by block."""
     with torch.no_grad():
-        alpha = envelope.weight(net.windows(torch.from_numpy(imu).to(net.dtype)).numpy())
+        x = net.debias(torch.from_numpy(imu)).to(net.dtype)
+        alpha = envelope.weight(net.windows(x).numpy())
     return envelope.held(alpha, np.zeros(alpha.shape[0]), dt_s)
 
 
@@ -88,12 +93,21 @@ class DenoisedStrapdown:
         self.envelope = envelope
         self._alpha = np.zeros(R0_wb.shape[0])  # held α̃ of the last sample integrated
         self.inner = FastStrapdown(R0_wb, v0_w, p0_w)
-        self._history: F64 | None = None  # (B, W-1, 6) raw samples before the block
+        self._history: F64 | None = None  # (B, W-1, 6) (debiased) samples before the block
+        self._bias: F64 | None = None  # (B, 6) the start bias, from the first block
 
     def update_block(self, gyro: F64, accel: F64, dt_s: float) -> None:
         """Correct and integrate (B, n, 3) gyro (rad/s) and accelerometer (m/s²) samples."""
         raw = np.concatenate((gyro, accel), -1)  # (B, n, 6)
         W = self.net.config.window
+        n0 = self.net.start_bias_samples
+        if n0:
+            if self._bias is None:
+                if raw.shape[1] < n0:
+                    raise ImpcError(f"the start bias needs {n0} samples in the first block, "
+                                    f"got {raw.shape[1]}")  # fmt: skip
+                self._bias = self.net.start_bias(torch.from_numpy(raw)).numpy()
+            raw = raw - self._bias[:, None]
         if self._history is None:
             self._history = np.repeat(raw[:, :1], W - 1, axis=1)
         seq = np.concatenate((self._history, raw), 1)  # (B, W-1+n, 6)

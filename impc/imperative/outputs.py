@@ -56,7 +56,7 @@ def summary(cfg: TrainerConfig, state: TrainState, data: StepData) -> dict[str, 
     truth = data.true_vehicle()
     return {
         "variant": cfg.variant,
-        "objective": cfg.objective if cfg.variant != "imu_plus" else "supervised",
+        "objective": cfg.objective if not cfg.supervised_only else "supervised",
         "mass_kg": float(m),
         "inertia_kgm2": [[float(v) for v in row] for row in J.tolist()],
         "errors": {k: v for k, v in param_errors(state.params, truth).items() if "err" in k},
@@ -66,7 +66,14 @@ def summary(cfg: TrainerConfig, state: TrainState, data: StepData) -> dict[str, 
         "steps": data.n_steps,
         "flights": len(data.names),
         "iterations": state.iteration,
-    } | _envelope(cfg, state, data)  # fmt: skip
+    } | _start_bias(state) | _envelope(cfg, state, data)  # fmt: skip
+
+
+def _start_bias(state: TrainState) -> dict[str, object]:
+    """``start_bias_samples``: the samples each flight's gyro bias is fitted on (imu_plus_start)."""
+    net = state.denoiser
+    return {} if net is None or not net.start_bias_samples else {
+        "start_bias_samples": net.start_bias_samples}  # fmt: skip
 
 
 def _envelope(cfg: TrainerConfig, state: TrainState, data: StepData) -> dict[str, object]:
@@ -75,7 +82,8 @@ def _envelope(cfg: TrainerConfig, state: TrainState, data: StepData) -> dict[str
     if net is None or cfg.fallback_ramp is None:
         return {}
     with torch.no_grad():
-        windows = net.windows(data.imu.to(net.dtype))[data.flight[:, None], data.sample_index]
+        x = net.debias(data.imu).to(net.dtype)
+        windows = net.windows(x)[data.flight[:, None], data.sample_index]
     env = fit_envelope(windows.numpy(), cfg.fallback_margin, cfg.fallback_ramp, cfg.fallback_hold_s)
     return {"input_envelope": env.to_json()}
 

@@ -47,7 +47,7 @@ def make_state(cfg: TrainerConfig, nominal: VehicleParams | None = None) -> Trai
     if cfg.uses_denoiser:
         with torch.random.fork_rng():
             torch.manual_seed(cfg.seed)
-            den = ImuDenoiser(cfg.denoiser)
+            den = ImuDenoiser(cfg.denoiser, start_bias_samples=cfg.network_start_bias_samples)
         groups.append({"params": list(den.parameters()), "lr": cfg.lr_network})
     opt, sched = adam_cosine(groups, cfg.iterations)
     gen = torch.Generator().manual_seed(cfg.seed)

@@ -5,6 +5,8 @@ r"""Offline training of the variants (DESIGN §5) from logged steps.
   ``bilevel`` (:mod:`impc.imperative.objectives`).
 * ``imu_plus``: the denoiser alone, supervised on ground-truth attitude and velocity
   increments (AirIMU); the parameters stay at the initial guess.
+* ``imu_plus_start``: ``imu_plus`` on each flight's gyro less its start-of-flight bias
+  (:mod:`impc.estimation.start_bias`; beside the paper's rows, issue 19).
 * ``impc``: denoiser and parameters in one run, on decoupled paths (``impc_coupling``):
 
   - ``decoupled`` (default): the parameters see ``U`` of the objective on the *classic*
@@ -95,8 +97,9 @@ def corrected_imu(state: TrainState, data: StepData, batch: StepData | None = No
     flat = torch.unique_consecutive(
         (batch.flight[:, None] * n_max + batch.sample_index).reshape(-1).sort().values
     )
-    raw = data.imu.reshape(F * n_max, 6)
-    windows = net.windows(data.imu.to(net.dtype)).reshape(F * n_max, -1)
+    x = net.debias(data.imu)  # the raw samples, less the start bias where the variant has one
+    raw = x.reshape(F * n_max, 6)
+    windows = net.windows(x.to(net.dtype)).reshape(F * n_max, -1)
     fixed = net.correct(raw[flat], windows[flat]).imu
     return raw.index_copy(0, flat, fixed).reshape(F, n_max, 6)
 
@@ -177,14 +180,14 @@ def batch_loss(
     it = state.iteration if iteration is None else iteration
     consistency = cfg.consistency_weight > 0 and it >= cfg.consistency_start * cfg.iterations
     decoupled = cfg.variant == "impc" and cfg.impc_coupling == "decoupled"
-    periods_only = cfg.variant == "imu_plus" or (decoupled and not consistency)
+    periods_only = cfg.supervised_only or (decoupled and not consistency)
     imu = corrected_imu(state, data, net_batch if periods_only else None)
     sup = None
     if cfg.uses_denoiser and batch.truth is not None:
         sup = supervised_loss(net_batch, imu, cfg.loss).mean()
-    if cfg.variant == "imu_plus":
+    if cfg.supervised_only:
         if sup is None:
-            raise ImpcError("imu_plus is supervised on ground truth; the logs have none")
+            raise ImpcError(f"{cfg.variant} is supervised on ground truth; the logs have none")
         return sup, batch
     if decoupled:
         # parameters: mpc_plus's residual on the classic samples (no network in this path)
@@ -252,10 +255,10 @@ def train(
                     checkpoint.unlink()
     truth = data.true_vehicle()
     mpc = None
-    if cfg.objective == "bilevel" and cfg.variant != "imu_plus":
+    if cfg.objective == "bilevel" and not cfg.supervised_only:
         mpc = MPC(nominal or VehicleParams(), MPCConfig(
             horizon=cfg.mpc_horizon, dt_s=data.dt_ctrl_s, warm_start=False))  # fmt: skip
-    classic = classic_targets(data) if cfg.variant != "imu_plus" else None
+    classic = classic_targets(data) if not cfg.supervised_only else None
     start, stop = state.iteration, cfg.iterations if until is None else min(until, cfg.iterations)
     run = state  # narrowed for the closures
 

@@ -20,11 +20,14 @@ from impc.report.tables import plus_minus
 CLASSIC = "imu_mpc"
 """The classic strapdown integration of the raw IMU (IMU+MPC)."""
 
-LEARNED = ("imu_plus_mpc", "impc")
-"""The rows whose estimator is the learned IMU (IMU⁺)."""
+LEARNED = ("imu_plus_mpc", "impc", "imu_plus_start_mpc")
+"""The rows whose estimator is the learned IMU (IMU⁺; IMU⁺(start): on start-debiased gyro)."""
 
 FILTERS = ("madgwick_mpc", "mahony_mpc", "fusion_mpc")
 """The AHRS filters people fly, with the nominal MPC."""
+
+ATTITUDE_KIND = "initial"
+"""The attitude cells (Table 1: an initial attitude, no wind)."""
 
 _COL = "imu_rmse_rad"  # aggregate() holds its mean and std in 1e-3 rad (tables.METRICS)
 
@@ -85,7 +88,11 @@ def estimator_verdict(agg: pl.DataFrame, variants: Sequence[str]) -> dict[str, d
             "cells": len(cells),
             "above_classic_in": [f"{k} {lvl:g}" for k, lvl in above_classic],
             "a_filter_lower_in": {c: f for c, f in beaten.items() if f},
-        }
+            "attitude_cells_of_classic": {
+                f"{k} {lvl:g}": m[learned] / m[CLASSIC]
+                for (k, lvl), m in cells.items() if k == ATTITUDE_KIND
+            },
+        }  # fmt: skip
     return out
 
 
@@ -102,6 +109,13 @@ def verdict_text(verdict: dict[str, dict[str, object]], filters_flown: bool) -> 
             else f"{label}: attitude error **above** the classic IMU's in {len(above)} of {n} "
             f"cells: {', '.join(above)}."
         )
+        ratios = v.get("attitude_cells_of_classic", {})
+        assert isinstance(ratios, dict)
+        if ratios:
+            lines.append(
+                f"{label}: attitude-cell error / the classic IMU's: "
+                + ", ".join(f"{c} {r:.3f}" for c, r in ratios.items()) + "."
+            )  # fmt: skip
         lower = v["a_filter_lower_in"]
         assert isinstance(lower, dict)
         if filters_flown:
@@ -118,6 +132,7 @@ def verdict_text(verdict: dict[str, dict[str, object]], filters_flown: bool) -> 
 
 
 __all__ = [
+    "ATTITUDE_KIND",
     "CLASSIC",
     "FILTERS",
     "LEARNED",

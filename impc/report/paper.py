@@ -16,6 +16,7 @@ VARIANTS: Final = ("imu_mpc", "imu_plus_mpc", "imu_mpc_plus", "impc")
 VARIANT_LABELS: Final = {
     "imu_mpc": "IMU+MPC",
     "imu_plus_mpc": "IMU⁺+MPC",
+    "imu_plus_start_mpc": "IMU⁺(start)+MPC",
     "imu_mpc_plus": "IMU+MPC⁺",
     "impc": "iMPC",
     "ppo": "RL (PPO)",

@@ -55,12 +55,12 @@ def run(
     """Train ``cfg.trainer.variant`` and write its outputs; return the output folder.
 
     Raises:
-        LogError: no logs, logs without /imu or /control, no ground truth for imu_plus.
+        LogError: no logs, logs without /imu or /control, no ground truth for imu_plus(_start).
         ImpcError: a non-finite loss (the last good checkpoint is kept).
     """
     tc = cfg.trainer
     data_dir = cfg.data_dir if cfg.data_dir is not None else paths.sim_dir / "train"
-    data = load_steps(data_dir, need_truth=tc.variant == "imu_plus")
+    data = load_steps(data_dir, need_truth=tc.supervised_only)
     final = paths.models_dir / tc.variant
     ckpt = paths.models_dir / ".checkpoints" / f"{tc.variant}.pt"
     state = train(data, tc, checkpoint=ckpt, progress=progress)

@@ -103,7 +103,9 @@ def repo(tmp_path_factory: pytest.TempPathFactory) -> Path:
     # eval here flies no learned denoiser and no PPO: it depends on mpc_plus only
     graph = yaml.safe_load((ROOT / "dvc.yaml").read_text())
     graph["stages"]["eval"]["deps"] = [
-        d for d in graph["stages"]["eval"]["deps"] if not d.endswith(("/imu_plus", "/impc", "/ppo"))
+        d
+        for d in graph["stages"]["eval"]["deps"]
+        if not d.endswith(("/imu_plus", "/imu_plus_start", "/impc", "/ppo"))
     ]
     (repo / "dvc.yaml").write_text(yaml.safe_dump(graph, sort_keys=False))
     _dvc(repo, "init", "--no-scm", "-q", "--force")

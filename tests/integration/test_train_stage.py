@@ -56,7 +56,7 @@ def _run(root: Path, *args: str) -> tuple[int, str]:
     return res.exit_code, "\n".join(errors) if res.exit_code else res.output
 
 
-@pytest.mark.parametrize("variant", ["mpc_plus", "imu_plus", "impc"])
+@pytest.mark.parametrize("variant", ["mpc_plus", "imu_plus", "imu_plus_start", "impc"])
 def test_outputs_and_deterministic_bytes(root: Path, variant: str) -> None:
     code, out = _run(root, "--variant", variant)
     assert code == 0, out
@@ -69,6 +69,7 @@ def test_outputs_and_deterministic_bytes(root: Path, variant: str) -> None:
     info = json.loads(first["learned_params.json"])
     assert info["variant"] == variant
     assert info["iterations"] == 6
+    assert info.get("start_bias_samples") == (4 if variant == "imu_plus_start" else None)
     assert len(first["curves.csv"].decode().splitlines()) == 7
     code, _ = _run(root, "--variant", variant)
     assert code == 0

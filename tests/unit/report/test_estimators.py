@@ -64,17 +64,21 @@ def test_verdict_counts_cells_above_classic_and_below_a_filter() -> None:
         "cells": 2,
         "above_classic_in": ["impulse 20"],  # 8.0e-3 vs 5.33e-3
         "a_filter_lower_in": {"initial 10": ["Fusion+MPC"]},
+        "attitude_cells_of_classic": {"initial 10": 5.0 / 7.0},
     }
     assert verdict["impc"] == {
         "cells": 2,
         "above_classic_in": ["initial 10"],  # 7.5e-3 vs 7.0e-3
         "a_filter_lower_in": {"initial 10": ["Fusion+MPC"]},
+        "attitude_cells_of_classic": {"initial 10": 7.5 / 7.0},
     }
     text = verdict_text(verdict, filters_flown=True)
     assert (
         "IMU⁺+MPC: attitude error **above** the classic IMU's in 1 of 2 cells: impulse 20." in text
     )
     assert "an AHRS filter is lower in 1 of 2 cells: initial 10 (Fusion+MPC)." in text
+    assert "IMU⁺+MPC: attitude-cell error / the classic IMU's: initial 10 0.714." in text
+    assert "iMPC: attitude-cell error / the classic IMU's: initial 10 1.071." in text
 
 
 def test_without_filters_the_verdict_says_so() -> None:
