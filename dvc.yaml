@@ -185,6 +185,7 @@ stages:
       deps:
         - ${paths.real_dir}/${key}
         - ${paths.samples_dir}
+        - ${paths.models_dir}/effectiveness
         - pipeline/vehicles
         - impc/reallog/twin
         - impc/dynamics

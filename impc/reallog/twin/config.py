@@ -19,6 +19,28 @@ class TwinBootstrapConfig(StrictConfig):
     level: float = Field(0.95, gt=0, lt=1, description="confidence level of the intervals")
 
 
+class ImuIdConfig(StrictConfig):
+    """How the twin's IMU is identified from the raw log (:mod:`impc.reallog.twin.imu`)."""
+
+    min_stationary_s: float = Field(
+        10.0, gt=0, description="shortest pre-arm stationary segment for the Allan deviation, s"
+    )
+    window_s: float = Field(1.0, gt=0, description="windows of the stationarity test, s")
+    gyro_std_max_rad_s: float = Field(
+        0.02, gt=0, description="largest per-axis gyro std of a stationary window, rad/s"
+    )
+    gyro_norm_max_rad_s: float = Field(
+        0.1, gt=0, description="largest mean gyro norm of a stationary window, rad/s"
+    )
+    accel_std_max_m_s2: float = Field(
+        0.2, gt=0, description="largest per-axis accelerometer std of a stationary window, m/s²"
+    )
+    accel_norm_tol_m_s2: float = Field(
+        0.5, gt=0, description="largest | |mean accel| - g | of a stationary window, m/s²"
+    )
+    level: float = Field(0.95, gt=0, lt=1, description="confidence level of the intervals")
+
+
 class TwinConfig(StrictConfig):
     """How to identify a twin from one ingested flight."""
 
@@ -71,6 +93,7 @@ class TwinConfig(StrictConfig):
     min_airborne_s: float = Field(5.0, gt=0, description="shortest airborne time accepted, s")
     min_imu_rate_hz: float = Field(100.0, gt=0, description="lowest IMU rate accepted, Hz")
     bootstrap: TwinBootstrapConfig = Field(default_factory=TwinBootstrapConfig)
+    imu: ImuIdConfig = Field(default_factory=ImuIdConfig)
 
 
-__all__ = ["TwinBootstrapConfig", "TwinConfig"]
+__all__ = ["ImuIdConfig", "TwinBootstrapConfig", "TwinConfig"]

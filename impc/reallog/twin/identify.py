@@ -8,8 +8,9 @@ without one the twin is written for a unit mass (1 kg): every force and inertia 
 per kilogram, which flies the same (the dynamics are homogeneous in the mass) but is not
 the vehicle's. Geometry: the log's ``CA_ROTOR*`` parameters where it has them (shape and
 yaw coefficients; the arm length from ``geometry_vehicle``), else ``geometry_vehicle``'s X
-geometry, as an assumption the report states. The IMU grade is not identified here (the
-datasheet default is written out and the report says so).
+geometry, as an assumption the report states. The IMU grade (:mod:`.imu`: Allan deviation
+of the raw log's pre-arm stationary segment, else the datasheet default) and the denoiser
+(:mod:`.denoiser`: the never-worse gate) are passed in by the stage and reported here.
 """
 
 from __future__ import annotations
@@ -35,17 +36,26 @@ from impc.reallog.twin.geometry import (
     vehicle_geometry,
     wrench_per_unit,
 )
+from impc.sensors.noise import ImuNoiseParams
 from impc.sim.vehicle_file import IMU_PRESETS, VehicleFile, load_vehicle
 
 AXES = ("x", "y", "z")
 
 
-def log_parameters(flight: FlightLog, root: Path) -> dict[str, Any] | None:
-    """The source ULog's initial parameters (``metadata.source.file`` under ``root``), or
-    None (not a ULog, or the file is not there)."""
+def source_ulog(flight: FlightLog, root: Path) -> Path | None:
+    """The source ULog (``metadata.source.file`` under ``root``), or None (not a ULog, or
+    the file is not there)."""
     src = flight.metadata.get("source") or {}
     path = root / str(src.get("file", ""))
     if src.get("kind") != "ulog" or not path.is_file():
+        return None
+    return path
+
+
+def log_parameters(flight: FlightLog, root: Path) -> dict[str, Any] | None:
+    """The source ULog's initial parameters (:func:`source_ulog`), or None."""
+    path = source_ulog(flight, root)
+    if path is None:
         return None
     from pyulog import ULog
 
@@ -142,8 +152,13 @@ def _fallbacks(
 def identify(
     flight: FlightLog, cfg: TwinConfig, where: Path, name: str,
     params: dict[str, Any] | None = None,
+    imu: tuple[ImuNoiseParams, dict[str, Any]] | None = None,
+    denoiser: dict[str, Any] | None = None,
 ) -> tuple[VehicleFile, dict[str, Any]]:  # fmt: skip
-    """The twin and its report (module docstring); ``params``: the log's PX4 parameters.
+    """The twin and its report (module docstring); ``params``: the log's PX4 parameters;
+    ``imu``: the identified IMU grade and its report (:func:`.imu.identify_imu`; None: the
+    datasheet default, not identified); ``denoiser``: the gate's report
+    (:func:`.denoiser.denoiser_gate`; None: not judged, classic).
 
     Raises:
         LogError: too little in the log (:func:`.data.fit_data`), a geometry that is not a
@@ -193,12 +208,16 @@ def identify(
         "four channels",
         "simulator_delay": "our simulator rounds the delay to its 1 ms physics step",
     }
-    not_identified = [
-        {"quantity": "imu noise and bias instability",
-         "why": "not identified by this step: the twin carries the datasheet default "
-                "(epson_g365)"},
-        {"quantity": "denoiser", "why": "not trained by this step"},
-    ]  # fmt: skip
+    imu_grade, imu_report = imu or (IMU_PRESETS["epson_g365"], {
+        "source": "datasheet default (epson_g365)", "why": "no raw log given"})  # fmt: skip
+    gate = denoiser or {"denoiser": "classic", "candidates": [], "why": "not judged"}
+    not_identified = []
+    if "why" in imu_report:
+        not_identified.append({"quantity": "imu noise and bias instability, biases",
+                               "why": f"{imu_report['why']}: the twin carries the datasheet "
+                                      "default (epson_g365)"})  # fmt: skip
+    if gate["denoiser"] == "classic":
+        not_identified.append({"quantity": "denoiser", "why": gate["why"]})
     if cfg.mass_kg is None:
         not_identified.append({"quantity": "mass and inertia (physical units)",
                                "why": "no mass given (vehicle.mass_kg): the twin is written for "
@@ -215,7 +234,7 @@ def identify(
     twin = VehicleFile(
         name=f"twin_{name}",
         description=f"identified from {name} by impc.reallog.twin ({units}); see twin.json",
-        airframe=air, imu=IMU_PRESETS["epson_g365"],
+        airframe=air, imu=imu_grade,
     )  # fmt: skip
     report = {
         "source": name,
@@ -231,6 +250,8 @@ def identify(
         },
         "bootstrap_replicates": len(reps),
         "assumptions": notes,
+        "imu": {**imu_report, "vehicle_file": imu_grade.model_dump(mode="json")},
+        "denoiser": gate,
         "not_identified": not_identified,
         "config": cfg.model_dump(mode="json"),
     }
@@ -248,4 +269,4 @@ def write_twin(out_dir: Path, twin: VehicleFile, report: dict[str, Any]) -> None
         (tmp / "twin.json").write_text(text, encoding="utf-8")
 
 
-__all__ = ["identify", "log_parameters", "write_twin"]
+__all__ = ["identify", "log_parameters", "source_ulog", "write_twin"]
