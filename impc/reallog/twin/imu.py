@@ -248,7 +248,9 @@ def identify_imu(raw: RawImu | None, cfg: ImuIdConfig, why_none: str) -> tuple[
         "gyro_bias": {"identified": True, "how": "mean of the segment (at rest), per axis"},
         "accel_bias": {"identified": "along gravity only",
                        "why": "at rest only |mean a| - g is observable; the horizontal "
-                              "components cannot be told from a tilt of the unknown attitude"},
+                              "components cannot be told from a tilt of the unknown attitude; "
+                              "g is standard gravity 9.80665 m/s², local gravity differs by up "
+                              "to about 0.03 m/s², which the interval does not include"},
         "not_from_log": "turn-on bias spread and the bias correlation times keep the "
         "datasheet's (one flight cannot show them); a correlation time is lengthened where "
         "the identified N and B need it",
