@@ -190,10 +190,10 @@ def identify_imu(raw: RawImu | None, cfg: ImuIdConfig, why_none: str) -> tuple[
             f"no pre-arm stationary segment of >= {cfg.min_stationary_s:g} s in this log "
             f"(arming from {raw.arming}; longest stationary pre-arm run {span:.2f} s)"
         )  # fmt: skip
-        report = {"source": "datasheet default (epson_g365)", "why": why,
-                  "gyro_bias": {"identified": False, "why": "no stationary segment"},
-                  "accel_bias": {"identified": False, "why": "no stationary segment"}}  # fmt: skip
-        return default, report
+        return default, {"source": "datasheet default (epson_g365)", "why": why,
+                         "gyro_bias": {"identified": False, "why": "no stationary segment"},
+                         "accel_bias": {"identified": False,
+                                        "why": "no stationary segment"}}  # fmt: skip
     dt_s = span / (i1 - i0 - 1)
     gyro = _terms(raw.gyro[i0:i1], dt_s, cfg.level)
     accel = _terms(raw.accel[i0:i1], dt_s, cfg.level)
@@ -211,7 +211,8 @@ def identify_imu(raw: RawImu | None, cfg: ImuIdConfig, why_none: str) -> tuple[
         quantities[f"accel_bias_instability_{ax}"] = _q(
             ab * k_ab, [c * k_ab for c in abci], "µG", upper_bound=accel["floor_bound"][a]
         )
-        quantities[f"gyro_bias_{ax}"] = _q(*gyro["mean"][a], "rad/s")
+        mean, mean_ci = gyro["mean"][a]
+        quantities[f"gyro_bias_{ax}"] = _q(mean, mean_ci, "rad/s")
     f_mean = raw.accel[i0:i1].mean(0)
     along = float(np.linalg.norm(f_mean)) - GRAVITY_M_S2
     se_along = math.sqrt(sum(float(s[1][1] - s[0]) ** 2 for s in accel["mean"]) / 3.0)
@@ -232,7 +233,7 @@ def identify_imu(raw: RawImu | None, cfg: ImuIdConfig, why_none: str) -> tuple[
         "accel_vrw_m_s_sqrt_h": worst("accel_vrw"), "accel_bias_instability_ug": B_a,
         "gyro_bias_corr_time_s": corr[0], "accel_bias_corr_time_s": corr[1],
     })  # fmt: skip
-    report = {
+    report: dict[str, Any] = {
         "source": "Allan deviation of the pre-arm stationary segment",
         "segment_s": [float(raw.t_s[i0]), float(raw.t_s[i1 - 1])],
         "segment_clock": "the log's timestamps (PX4: since boot), s; the ingested flight "
