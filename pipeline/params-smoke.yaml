@@ -76,7 +76,7 @@ train_ppo:
 eval:
   seed: 4242
   seeds_per_cell: 2
-  variants: [imu_mpc, imu_plus_mpc, imu_mpc_plus, impc, ppo, imu_plus_start_mpc]
+  variants: [imu_mpc, imu_plus_mpc, imu_mpc_plus, impc, ppo, imu_start_mpc, imu_plus_start_mpc]
   mass_factor: 1.5
   inertia_factor: 1.5
   initial_cells: [tilt_20]

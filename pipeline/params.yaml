@@ -178,9 +178,10 @@ eval:
   seed: 4242
   seeds_per_cell: 10
   # the paper's rows, then the AHRS filters with the same MPC (docs/ESTIMATORS.md)
-  # and IMU⁺(start): the denoiser on gyro less each flight's start bias (docs/TRAINING.md)
+  # and the start bias (docs/TRAINING.md): IMU(start), the classic integration of the gyro
+  # less each flight's start bias; IMU⁺(start), the paper's denoiser on those samples
   variants: [imu_mpc, imu_plus_mpc, imu_mpc_plus, impc, ppo, madgwick_mpc, mahony_mpc, fusion_mpc,
-             imu_plus_start_mpc]
+             imu_start_mpc, imu_plus_start_mpc]
   mass_factor: 1.5        # the initial guess IMU+MPC and IMU+ +MPC fly with
   inertia_factor: 1.5
   initial_cells: [tilt_10, tilt_15, tilt_20]

@@ -19,6 +19,10 @@ the estimate
 whose weights do not depend on ``dt`` (for n = 4: 1, ½, 0, −½). Its error is the white noise
 through the weights (σ·√(Σw²) = 1.22 σ per axis at n = 4) plus the process noise's rate walk
 over the period; a constant angular acceleration from wind drag in the period does not bias it.
+
+:class:`StartBiasStrapdown` is the classic integration of the gyro less that bias (the eval's
+IMU(start)+MPC, no learning): it fits the bias on the first block it is given (the simulator
+hands over one control period per block) and takes it off every sample of the flight.
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ from __future__ import annotations
 import numpy as np
 
 from impc.arrays import F64
+from impc.estimation.strapdown_fast import FastStrapdown
 
 
 def intercept_weights(n: int) -> F64:
@@ -50,4 +55,26 @@ def start_bias(gyro_first: F64) -> F64:
     return out
 
 
-__all__ = ["intercept_weights", "start_bias"]
+class StartBiasStrapdown:
+    """The classic strapdown of the gyro less its start bias (numpy in, numpy out).
+
+    Args:
+        R0_wb, v0_w, p0_w: (B, 3, 3), (B, 3), (B, 3) true initial state (at rest in rate).
+    """
+
+    def __init__(self, R0_wb: F64, v0_w: F64, p0_w: F64) -> None:
+        self.inner = FastStrapdown(R0_wb, v0_w, p0_w)
+        self.bias_rad_s: F64 | None = None  # (B, 3), from the first block
+
+    def update_block(self, gyro: F64, accel: F64, dt_s: float) -> None:
+        """Integrate (B, n, 3) gyro (rad/s) and accelerometer (m/s²) samples."""
+        if self.bias_rad_s is None:
+            self.bias_rad_s = start_bias(gyro)
+        self.inner.update_block(np.ascontiguousarray(gyro - self.bias_rad_s[:, None]), accel, dt_s)
+
+    def state12(self) -> F64:
+        """Current estimate (B, 12)."""
+        return self.inner.state12()
+
+
+__all__ = ["StartBiasStrapdown", "intercept_weights", "start_bias"]

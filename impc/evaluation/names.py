@@ -11,6 +11,7 @@ class Variant(StrEnum):
     IMU_MPC = "imu_mpc"
     IMU_PLUS_MPC = "imu_plus_mpc"
     IMU_PLUS_START_MPC = "imu_plus_start_mpc"
+    IMU_START_MPC = "imu_start_mpc"
     IMU_MPC_PLUS = "imu_mpc_plus"
     IMPC = "impc"
     PPO = "ppo"
@@ -24,6 +25,7 @@ MODEL_OF: dict[Variant, str | None] = {
     Variant.IMU_MPC: None,
     Variant.IMU_PLUS_MPC: "imu_plus",
     Variant.IMU_PLUS_START_MPC: "imu_plus_start",
+    Variant.IMU_START_MPC: None,
     Variant.IMU_MPC_PLUS: "mpc_plus",
     Variant.IMPC: "impc",
     Variant.PPO: "ppo",

@@ -5,6 +5,7 @@
 | ``imu_mpc`` (IMU+MPC) | classic strapdown integrator | initial guess |
 | ``imu_plus_mpc`` (IMU⁺+MPC) | denoiser trained alone (``models/imu_plus``) | initial guess |
 | ``imu_plus_start_mpc`` | the same, on start-debiased gyro (``models/imu_plus_start``) | guess |
+| ``imu_start_mpc`` (IMU(start)+MPC) | classic strapdown of the start-debiased gyro | guess |
 | ``imu_mpc_plus`` (IMU+MPC⁺) | classic strapdown integrator | learned (``models/mpc_plus``) |
 | ``impc`` (iMPC) | denoiser learned jointly (``models/impc``) | learned jointly (``models/impc``) |
 | ``ppo`` (RL) | classic strapdown integrator | — (policy in ``models/ppo``) |
@@ -125,6 +126,10 @@ def load(variant: Variant, models_dir: Path, guess: VehicleParams, mpc: MPCConfi
         rate = learned_fallback_rate(folder)
     if variant in AHRS_FILTER_OF:
         estimator = ahrs_estimator(variant)
+    if variant is Variant.IMU_START_MPC:
+        from impc.estimation.start_bias import StartBiasStrapdown
+
+        estimator = StartBiasStrapdown
     return Flyable(variant, lambda: MPCController(believed, mpc), estimator, believed, rate)
 
 

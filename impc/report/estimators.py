@@ -2,8 +2,9 @@
 
 Every estimator row of the eval flies the same MPC family; what this table compares is the
 onboard estimate's attitude error (``imu_rmse_rad``, the mean over the seeds that kept
-control, 1e-3 rad). Its sentences say where the learned IMU (IMU⁺ in IMU⁺+MPC and iMPC)
-stands against the classic integration and against Madgwick, Mahony and Fusion
+control, 1e-3 rad). Its sentences say where the learned IMU (IMU⁺ in IMU⁺+MPC and iMPC;
+IMU⁺(start) on start-debiased gyro) stands against the classic integration, against the
+start bias alone (IMU(start), no network) and against Madgwick, Mahony and Fusion
 (docs/ESTIMATORS.md), computed from the same numbers, never written by hand.
 """
 
@@ -19,6 +20,9 @@ from impc.report.tables import plus_minus
 
 CLASSIC = "imu_mpc"
 """The classic strapdown integration of the raw IMU (IMU+MPC)."""
+
+START = "imu_start_mpc"
+"""The classic integration of the gyro less each flight's start bias (no learning)."""
 
 LEARNED = ("imu_plus_mpc", "impc", "imu_plus_start_mpc")
 """The rows whose estimator is the learned IMU (IMU⁺; IMU⁺(start): on start-debiased gyro)."""
@@ -45,7 +49,7 @@ def _means(agg: pl.DataFrame, variants: Sequence[str]) -> dict[tuple[str, float]
 def estimator_table(agg: pl.DataFrame, variants: Sequence[str]) -> pl.DataFrame:
     """One row per cell the classic row flew: each estimator's attitude error (1e-3 rad,
     mean ± std), the lowest one named, ``✗`` where a row kept no flight."""
-    present = [v for v in (CLASSIC, *LEARNED, *FILTERS) if v in variants]
+    present = [v for v in (CLASSIC, START, *LEARNED, *FILTERS) if v in variants]
     rows = []
     cells = (
         agg.filter(pl.col("variant") == CLASSIC).select("kind", "level").unique(maintain_order=True)
@@ -70,12 +74,14 @@ def estimator_table(agg: pl.DataFrame, variants: Sequence[str]) -> pl.DataFrame:
 
 
 def estimator_verdict(agg: pl.DataFrame, variants: Sequence[str]) -> dict[str, dict[str, object]]:
-    """Per learned row: the cells where it is above the classic IMU and where an AHRS
-    filter is below it, out of the cells both flew (JSON-safe, for ``metrics.json``)."""
-    present = [v for v in (CLASSIC, *LEARNED, *FILTERS) if v in variants]
+    """Per learned row (and the start-bias row): the cells where it is above the classic IMU
+    and where an AHRS filter is below it, out of the cells both flew; its attitude-cell error
+    over the classic's and, where the start-bias row flew, over that one's (JSON-safe, for
+    ``metrics.json``)."""
+    present = [v for v in (CLASSIC, START, *LEARNED, *FILTERS) if v in variants]
     means = _means(agg, present)
     out: dict[str, dict[str, object]] = {}
-    for learned in (v for v in LEARNED if v in present):
+    for learned in (v for v in (*LEARNED, START) if v in present):
         cells = {c: m for c, m in means.items() if learned in m}
         above_classic = [c for c, m in cells.items() if m[learned] > m[CLASSIC]]
         beaten = {
@@ -93,6 +99,11 @@ def estimator_verdict(agg: pl.DataFrame, variants: Sequence[str]) -> dict[str, d
                 for (k, lvl), m in cells.items() if k == ATTITUDE_KIND
             },
         }  # fmt: skip
+        if learned != START and START in present:
+            out[learned]["attitude_cells_of_start"] = {
+                f"{k} {lvl:g}": m[learned] / m[START]
+                for (k, lvl), m in cells.items() if k == ATTITUDE_KIND and START in m
+            }  # fmt: skip
     return out
 
 
@@ -116,6 +127,14 @@ def verdict_text(verdict: dict[str, dict[str, object]], filters_flown: bool) -> 
                 f"{label}: attitude-cell error / the classic IMU's: "
                 + ", ".join(f"{c} {r:.3f}" for c, r in ratios.items()) + "."
             )  # fmt: skip
+        of_start = v.get("attitude_cells_of_start", {})
+        assert isinstance(of_start, dict)
+        if of_start:
+            lines.append(
+                f"{label}: attitude-cell error / {paper.VARIANT_LABELS[START]}'s (the start "
+                "bias alone, no network): "
+                + ", ".join(f"{c} {r:.3f}" for c, r in of_start.items()) + "."
+            )  # fmt: skip
         lower = v["a_filter_lower_in"]
         assert isinstance(lower, dict)
         if filters_flown:
@@ -136,6 +155,7 @@ __all__ = [
     "CLASSIC",
     "FILTERS",
     "LEARNED",
+    "START",
     "estimator_table",
     "estimator_verdict",
     "verdict_text",

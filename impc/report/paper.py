@@ -17,6 +17,7 @@ VARIANT_LABELS: Final = {
     "imu_mpc": "IMU+MPC",
     "imu_plus_mpc": "IMU⁺+MPC",
     "imu_plus_start_mpc": "IMU⁺(start)+MPC",
+    "imu_start_mpc": "IMU(start)+MPC",
     "imu_mpc_plus": "IMU+MPC⁺",
     "impc": "iMPC",
     "ppo": "RL (PPO)",

@@ -65,9 +65,11 @@ def test_smoke_pipeline_produces_the_report(smoke: Path) -> None:
     assert set(metrics) >= {"imu_mpc", "imu_plus_mpc", "imu_mpc_plus", "impc", "ppo"}
     assert metrics["imu_mpc"]["initial_20"]["flights"] == 2
     verdict = metrics["attitude_estimation_learned_vs_classic_and_filters"]
-    assert set(verdict) == {"imu_plus_mpc", "impc", "imu_plus_start_mpc"}
+    assert set(verdict) == {"imu_plus_mpc", "impc", "imu_plus_start_mpc", "imu_start_mpc"}
     assert verdict["impc"]["cells"] == flown_cells(metrics, "imu_mpc", "impc")
-    assert set(verdict["imu_plus_start_mpc"]["attitude_cells_of_classic"]) == {"initial 20"}
+    for row in ("imu_start_mpc", "imu_plus_start_mpc"):  # the start bias: well below classic
+        assert verdict[row]["attitude_cells_of_classic"]["initial 20"] < 0.8, verdict[row]
+    assert set(verdict["imu_plus_start_mpc"]["attitude_cells_of_start"]) == {"initial 20"}
     for variant in ("imu_plus", "imu_plus_start", "mpc_plus", "impc", "ppo"):
         assert (smoke / "datasets" / "models" / variant).is_dir()
 

@@ -40,9 +40,10 @@ def test_params_list_the_paper_rows_first_then_the_filters() -> None:
     cfg, _ = load_config(REPO / "pipeline" / "params.yaml")
     names = [v.value for v in cfg.variants]
     assert names == ["imu_mpc", "imu_plus_mpc", "imu_mpc_plus", "impc", "ppo",
-                     "madgwick_mpc", "mahony_mpc", "fusion_mpc", "imu_plus_start_mpc"]  # fmt: skip
-    assert [VARIANT_LABELS[n] for n in names[5:]] == [
-        "Madgwick+MPC", "Mahony+MPC", "Fusion+MPC", "IMU⁺(start)+MPC"]  # fmt: skip
+                     "madgwick_mpc", "mahony_mpc", "fusion_mpc", "imu_start_mpc",
+                     "imu_plus_start_mpc"]  # fmt: skip
+    labels = ["Madgwick+MPC", "Mahony+MPC", "Fusion+MPC", "IMU(start)+MPC", "IMU⁺(start)+MPC"]
+    assert [VARIANT_LABELS[n] for n in names[5:]] == labels
 
 
 @pytest.fixture(scope="module")

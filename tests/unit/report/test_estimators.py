@@ -89,3 +89,34 @@ def test_without_filters_the_verdict_says_so() -> None:
     text = verdict_text(verdict, filters_flown=False)
     assert "No AHRS filter row was evaluated" in text
     assert "below every AHRS filter" not in text
+
+
+def test_the_start_bias_rows_are_compared_with_classic_and_with_each_other() -> None:
+    rows = [
+        {
+            "variant": v,
+            "kind": "initial",
+            "level": 10.0,
+            "lost_control": False,
+            "settling_time_s": 0.3,
+            "rmse_deg": 1.0,
+            "rmse_after_settle_deg": 0.5,
+            "sse_deg": 0.2,
+            "imu_rmse_rad": e,
+        }
+        for v, e in (("imu_mpc", 8e-3), ("imu_start_mpc", 2e-3), ("imu_plus_start_mpc", 3e-3))
+    ]
+    names = ["imu_mpc", "imu_start_mpc", "imu_plus_start_mpc"]
+    agg = aggregate(pl.DataFrame(rows))
+    table = estimator_table(agg, names).to_dicts()
+    assert list(table[0]) == ["cell", "IMU+MPC", "IMU(start)+MPC", "IMU⁺(start)+MPC", "lowest"]
+    assert table[0]["lowest"] == "IMU(start)+MPC"
+    verdict = estimator_verdict(agg, names)
+    assert verdict["imu_start_mpc"]["attitude_cells_of_classic"] == {"initial 10": 0.25}
+    assert "attitude_cells_of_start" not in verdict["imu_start_mpc"]
+    assert verdict["imu_plus_start_mpc"]["attitude_cells_of_start"] == {"initial 10": 1.5}
+    text = verdict_text(verdict, filters_flown=False)
+    assert (
+        "IMU⁺(start)+MPC: attitude-cell error / IMU(start)+MPC's (the start bias alone, "
+        "no network): initial 10 1.500." in text
+    )
