@@ -10,9 +10,11 @@ paper's cells of Tables 1-2, ``seeds_per_cell`` flights each:
 
 and, beside them, **the log's own controller**: PX4's attitude tracking in the log's in-air
 part (:mod:`impc.reallog.px4_tracking`), where the source is a ULog with its setpoints.
-iMPC is not flown on a twin: the denoiser of ``train_real`` learned the log's own sensor,
-while the twin's IMU is a noise model of the grade in its vehicle file, so its correction
-does not apply (the report says so). Writes ``<twin_dir>/NAME/`` atomically: flights.csv,
+iMPC (the twin's parameters and its denoiser) is IMU+MPC⁺ (twin) flight for flight where
+the twin's never-worse gate kept the classic IMU (``twin.json``, ``denoiser``), and the report
+says so with the gate's reason; where a gate ever takes a denoiser, it is not flown: the
+denoiser of ``train_real`` learned the log's own sensor, while the twin's IMU is a noise
+model of the grade in its vehicle file. Writes ``<twin_dir>/NAME/`` atomically: flights.csv,
 twin_table.{md,csv}, metrics.json, report.md.
 """
 
@@ -126,14 +128,25 @@ def run(
     flights = pl.concat([df for df, _ in flown])
     table = _table(aggregate(flights))
     tracking = _log_tracking(paths.real_dir / name, root)
-    metrics = {"twin": name, "rows": table.to_dicts(), "log_attitude_tracking": tracking}
+    gate = _denoiser_gate(Path(twin_dir))
+    metrics = {"twin": name, "rows": table.to_dicts(), "log_attitude_tracking": tracking,
+               "denoiser_gate": gate}  # fmt: skip
     out_dir = paths.twin_dir / name
     with atomic_dir(out_dir) as out:
         flights.write_csv(out / "flights.csv")
         write_table(table, out / "twin_table")
         (out / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True) + "\n")
-        (out / "report.md").write_text(_report(name, twin, nominal, table, tracking, cfg))
+        (out / "report.md").write_text(_report(name, twin, nominal, table, tracking, cfg, gate))
     return metrics
+
+
+def _denoiser_gate(twin_dir: Path) -> dict[str, Any]:
+    """The twin's denoiser choice (``twin.json``: ``denoiser``, ``why``), or not judged."""
+    try:
+        gate = json.loads((twin_dir / "twin.json").read_text(encoding="utf-8"))["denoiser"]
+        return {"denoiser": str(gate["denoiser"]), "why": str(gate.get("why", ""))}
+    except (OSError, ValueError, KeyError, TypeError):
+        return {"denoiser": "classic", "why": "the twin records no denoiser gate (twin.json)"}
 
 
 def _report(
@@ -143,6 +156,7 @@ def _report(
     table: pl.DataFrame,
     tracking: dict[str, Any],
     cfg: EvalTwinConfig,
+    gate: dict[str, Any],
 ) -> str:
     tw, nom = twin.airframe, nominal.airframe
     lines = [
@@ -170,11 +184,20 @@ def _report(
             f"pitch {tracking['pitch_rmse_deg']:.3f}° RMS. Not the same disturbances as the "
             "cells above: the log's own flight, not a scenario.\n"
         )
-    lines.append(
-        "## Not flown\n\niMPC and IMU⁺+MPC: the real-log denoiser (`train_real`) learned the "
-        "log's own sensor; the twin's IMU is a noise model of the grade in its vehicle file, "
-        "so that correction does not apply to it.\n"
-    )
+    if gate["denoiser"] == "classic":
+        lines.append(
+            "## iMPC and IMU⁺+MPC on this twin\n\nThe twin's never-worse gate kept the classic "
+            f"IMU ({gate['why']}), so iMPC (the twin's parameters and its denoiser) is IMU+MPC⁺ "
+            "(twin) above flight for flight, and IMU⁺+MPC is IMU+MPC (nominal). PPO: not "
+            "trained for this twin (`train_ppo` trains on the Iris).\n"
+        )
+    else:
+        lines.append(
+            "## Not flown\n\niMPC and IMU⁺+MPC: the gate took a real-log denoiser (`train_real`), "
+            "which learned the log's own sensor; the twin's IMU is a noise model of the grade in "
+            "its vehicle file, so that correction does not apply to it. PPO: not trained for "
+            "this twin.\n"
+        )
     return "\n".join(lines)
 
 

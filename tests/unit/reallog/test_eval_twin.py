@@ -18,7 +18,8 @@ def _setup(tmp: Path) -> tuple[Path, Path]:
     twin = tmp / "models" / "twin" / "small_quad"
     twin.mkdir(parents=True)
     write_vehicle_file(twin / "vehicle.yaml")  # 0.6 kg, 0.3x the Iris inertia, lag and delay
-    (twin / "twin.json").write_text("{}", encoding="utf-8")
+    gate = {"denoiser": {"denoiser": "classic", "why": "every denoiser makes it worse"}}
+    (twin / "twin.json").write_text(json.dumps(gate), encoding="utf-8")
     scenarios = tmp / "scenarios"
     scenarios.mkdir()
     sc = yaml.safe_load((REPO / "pipeline" / "scenarios" / "tilt_20.yaml").read_text())
@@ -34,6 +35,10 @@ def _setup(tmp: Path) -> tuple[Path, Path]:
     }  # fmt: skip
     params.write_text(yaml.safe_dump(doc), encoding="utf-8")
     return twin, params
+
+
+def gate_of(twin: Path) -> object:
+    return json.loads((twin / "twin.json").read_text())["denoiser"]
 
 
 def test_both_rows_fly_on_the_twin_and_repeat_their_bytes(tmp_path: Path) -> None:
@@ -52,6 +57,8 @@ def test_both_rows_fly_on_the_twin_and_repeat_their_bytes(tmp_path: Path) -> Non
     assert "not_measured" in metrics["log_attitude_tracking"]  # no ingested flight here
     report = (out / "report.md").read_text()
     assert "motor lag 15.0 ms, control delay 8.0 ms" in report
+    assert metrics["denoiser_gate"] == gate_of(twin)
+    assert "kept the classic IMU (every denoiser makes it worse), so iMPC" in report
     flights = (out / "flights.csv").read_bytes()
     again = CliRunner().invoke(app, args)
     assert again.exit_code == 0, again.output
