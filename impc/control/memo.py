@@ -11,24 +11,28 @@ autograd records, so gradients never see a cached tensor.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import Generic, TypeVar
 
 import torch
 from torch import Tensor
 
+R = TypeVar("R")
 
-class LastCall:
+
+class LastCall(Generic[R]):
     """``fn(*inputs)``, returned from the last call when the inputs are equal to its inputs.
 
     Args:
-        fn: a pure function of tensors (its result depends on their values only).
+        fn: a pure function of tensors (its result depends on their values only); the result
+            is shared between calls, so callers must not modify it in place.
     """
 
-    def __init__(self, fn: Callable[..., Tensor]):
+    def __init__(self, fn: Callable[..., R]):
         self._fn = fn
         # inputs and result in one tuple, replaced in one assignment (safe across threads)
-        self._last: tuple[tuple[Tensor, ...], Tensor] | None = None
+        self._last: tuple[tuple[Tensor, ...], R] | None = None
 
-    def __call__(self, *inputs: Tensor) -> Tensor:
+    def __call__(self, *inputs: Tensor) -> R:
         """The value of ``fn(*inputs)``."""
         if torch.is_grad_enabled() and any(t.requires_grad for t in inputs):
             return self._fn(*inputs)

@@ -97,10 +97,9 @@ def corrected_imu(state: TrainState, data: StepData, batch: StepData | None = No
     flat = torch.unique_consecutive(
         (batch.flight[:, None] * n_max + batch.sample_index).reshape(-1).sort().values
     )
-    x = net.debias(data.imu)  # the raw samples, less the start bias where the variant has one
+    x, windows = net.flight_windows(data.imu)  # the same every iteration: computed once
     raw = x.reshape(F * n_max, 6)
-    windows = net.windows(x.to(net.dtype)).reshape(F * n_max, -1)
-    fixed = net.correct(raw[flat], windows[flat]).imu
+    fixed = net.correct(raw[flat], windows.reshape(F * n_max, -1)[flat]).imu
     return raw.index_copy(0, flat, fixed).reshape(F, n_max, 6)
 
 
