@@ -46,6 +46,7 @@ stages:
       - impc/io
       - impc/stages/ingest.py
       - impc/stages/sections.py
+      - impc/estimation/ahrs/config.py
       - impc/baselines/config.py
       - impc/dynamics
       - impc/errors.py
@@ -197,6 +198,7 @@ stages:
         - impc/sim/wind.py
         - impc/stages/train_twin.py
         - impc/stages/sections.py
+        - impc/estimation/ahrs/config.py
         - impc/reallog/config.py
         - impc/imperative/config.py
         - impc/baselines/config.py
@@ -379,6 +381,7 @@ stages:
       - impc/report
       - impc/stages/report_rotorpy.py
       - impc/stages/sections.py
+      - impc/estimation/ahrs/config.py
       - impc/baselines/config.py
       - impc/dynamics
       - impc/errors.py

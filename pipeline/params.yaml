@@ -194,6 +194,12 @@ eval:
   # IMU+MPC flown believing these x the true mass and inertia, in the cells where iMPC is
   # worse than IMU+MPC: the control gap's cause (report "Where iMPC is worse")
   belief_factors: [1.0, 1.25, 1.5, 1.75]   # above 1.92 x the Iris mass its rotors cannot hover
+  ahrs:                   # the AHRS rows' gains: each library's defaults (docs/ESTIMATORS.md)
+    madgwick: {beta_rad_s: 0.033}
+    mahony: {k_p_1_s: 1.0, k_i_1_s2: 0.3}
+    fusion: {gain: 0.5, gyroscope_range_deg_s: 450.0, acceleration_rejection_deg: 10.0,
+             rejection_timeout_s: 5.0}
+    engine: batched       # batched (vectorised, held equal to the library) | library
 
 eval_rotorpy:             # `impc-pipeline eval-rotorpy`: the variants in RotorPy (docs/ROTORPY.md)
   seed: 4242              # = eval.seed (flight seeds follow the cell's index in the grid)

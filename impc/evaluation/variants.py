@@ -15,7 +15,8 @@
 
 The three AHRS rows are IMU+MPC with another attitude source (``impc.estimation.ahrs``: the
 filter's attitude, the gyro's rate, velocity from the accelerometer rotated by the filter's
-attitude), at the library defaults of :class:`~impc.estimation.ahrs.AhrsConfig`.
+attitude), at the gains of ``eval.ahrs`` (:class:`~impc.estimation.ahrs.AhrsConfig`: each
+library's defaults unless set).
 """
 
 from __future__ import annotations
@@ -31,6 +32,7 @@ from impc.control.closed_loop import MPCController
 from impc.control.mpc import MPCConfig
 from impc.dynamics.vehicle import VehicleParams
 from impc.errors import ImpcError
+from impc.estimation.ahrs.config import AhrsConfig
 from impc.evaluation.names import AHRS_FILTER_OF, MODEL_OF, Variant
 from impc.sim.simulator import Controller, EstimatorFactory
 
@@ -92,11 +94,11 @@ def learned_estimator(folder: Path) -> EstimatorFactory:
     return load_denoised_estimator(folder)
 
 
-def ahrs_estimator(variant: Variant) -> EstimatorFactory:
-    """The attitude-filter estimator of an AHRS variant (library-default gains)."""
+def ahrs_estimator(variant: Variant, gains: AhrsConfig | None = None) -> EstimatorFactory:
+    """The attitude-filter estimator of an AHRS variant (``gains``; default: the libraries')."""
     from impc.estimation.ahrs import FilterKind, filter_estimator
 
-    return filter_estimator(FilterKind(AHRS_FILTER_OF[variant]))
+    return filter_estimator(FilterKind(AHRS_FILTER_OF[variant]), gains)
 
 
 def learned_fallback_rate(folder: Path) -> FallbackRate | None:
@@ -106,8 +108,12 @@ def learned_fallback_rate(folder: Path) -> FallbackRate | None:
     return load_fallback_rate(folder)
 
 
-def load(variant: Variant, models_dir: Path, guess: VehicleParams, mpc: MPCConfig) -> Flyable:
-    """Build ``variant`` from ``models_dir``; ``guess`` is the initial-guess vehicle."""
+def load(
+    variant: Variant, models_dir: Path, guess: VehicleParams, mpc: MPCConfig,
+    ahrs: AhrsConfig | None = None,
+) -> Flyable:  # fmt: skip
+    """Build ``variant`` from ``models_dir``; ``guess`` is the initial-guess vehicle,
+    ``ahrs`` the filters' gains (default: each library's)."""
     folder = model_dir(models_dir, variant)
     if variant is Variant.PPO:
         from impc.baselines.ppo import PPOController
@@ -125,7 +131,7 @@ def load(variant: Variant, models_dir: Path, guess: VehicleParams, mpc: MPCConfi
         estimator = learned_estimator(folder)
         rate = learned_fallback_rate(folder)
     if variant in AHRS_FILTER_OF:
-        estimator = ahrs_estimator(variant)
+        estimator = ahrs_estimator(variant, ahrs)
     if variant is Variant.IMU_START_MPC:
         from impc.estimation.start_bias import StartBiasStrapdown
 

@@ -92,7 +92,7 @@ def run(
     truth = vehicle.airframe
     guess = truth.scaled(cfg.mass_factor, cfg.inertia_factor)
     cells = plan_cells(cfg, paths.scenarios_dir)
-    flyables = [load(v, paths.models_dir, guess, MPCConfig()) for v in cfg.variants]
+    flyables = [load(v, paths.models_dir, guess, MPCConfig(), cfg.ahrs) for v in cfg.variants]
     sim = SimConfig(imu=vehicle.imu)
     per_variant = shard_count(cells, cfg.seeds_per_cell, cfg.batch_size)
     finished = 0

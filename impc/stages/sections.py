@@ -19,6 +19,7 @@ from pydantic import BaseModel, Field, PositiveFloat, PositiveInt, model_validat
 from impc.baselines.config import PPOTrainConfig
 from impc.config import StrictConfig, describe_fields, load_section, read_yaml
 from impc.errors import ConfigError
+from impc.estimation.ahrs.config import AhrsConfig
 from impc.evaluation.names import Variant
 from impc.imperative.config import RoundsConfig, TrainerConfig
 from impc.ingest.sources import QualityConfig
@@ -297,6 +298,10 @@ class EvalConfig(StrictConfig):
         default_factory=list,
         description="believed mass and inertia (x truth) IMU+MPC is flown with in the cells "
         "where iMPC is worse (the control gap's cause, docs/EVALUATION.md); empty: not flown",
+    )
+    ahrs: AhrsConfig = Field(
+        default_factory=AhrsConfig,
+        description="gains of the Madgwick, Mahony and Fusion rows (docs/ESTIMATORS.md)",
     )
 
 

@@ -27,9 +27,15 @@ a gravity-only accelerometer gives the exact rotation):
   ``(w, x, y, z)`` body→world. Its start-up (gain ramped from 10 over 3 s, heading zeroed)
   is skipped: it starts, like the others, from the true attitude.
 
-Gains (:class:`AhrsConfig`): each library's documented defaults, with the source in the
-field's description. Everything is deterministic (no clock, no randomness).
+Gains (:class:`AhrsConfig`, section ``eval.ahrs`` of ``params.yaml``): each library's
+documented defaults, with the source in the field's description. Everything is deterministic
+(no clock, no randomness). The estimators and filters load on first use, so the config
+imports without them.
 """
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
 
 from impc.estimation.ahrs.config import (
     AhrsConfig,
@@ -39,22 +45,41 @@ from impc.estimation.ahrs.config import (
     MadgwickConfig,
     MahonyConfig,
 )
-from impc.estimation.ahrs.estimator import (
-    FilteredStrapdown,
-    filter_estimator,
-    filter_rotations,
-    matrix_of,
-    quat_of,
-)
-from impc.estimation.ahrs.filters import (
-    AttitudeFilter,
-    FusionFilter,
-    LibraryFilter,
-    MadgwickBatch,
-    MahonyBatch,
-    fusion_settings,
-    make_filter,
-)
+
+if TYPE_CHECKING:
+    from impc.estimation.ahrs.estimator import (
+        FilteredStrapdown,
+        filter_estimator,
+        filter_rotations,
+        matrix_of,
+        quat_of,
+    )
+    from impc.estimation.ahrs.filters import (
+        AttitudeFilter,
+        FusionFilter,
+        LibraryFilter,
+        MadgwickBatch,
+        MahonyBatch,
+        fusion_settings,
+        make_filter,
+    )
+
+_LAZY = {  # name -> module: loaded on first use (the filters pull in ahrs, imufusion, numba)
+    **dict.fromkeys(("FilteredStrapdown", "filter_estimator", "filter_rotations", "matrix_of",
+                     "quat_of"), "impc.estimation.ahrs.estimator"),
+    **dict.fromkeys(("AttitudeFilter", "FusionFilter", "LibraryFilter", "MadgwickBatch",
+                     "MahonyBatch", "fusion_settings", "make_filter"),
+                    "impc.estimation.ahrs.filters"),
+}  # fmt: skip
+
+
+def __getattr__(name: str) -> Any:
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'impc.estimation.ahrs' has no attribute {name!r}")
+
 
 __all__ = [
     "AhrsConfig",

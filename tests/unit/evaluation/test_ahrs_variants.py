@@ -80,3 +80,21 @@ def test_filter_rows_come_after_the_paper_rows_in_table1(tiny_grid: pl.DataFrame
     assert at_20["method"].to_list() == ["IMU+MPC", "Madgwick+MPC", "Mahony+MPC", "Fusion+MPC"]
     paper_cols = [c for c in t1.columns if c.endswith(" paper")]
     assert all(at_20.row(i, named=True)[c] == "" for i in (1, 2, 3) for c in paper_cols)
+
+
+def test_the_filters_gains_come_from_eval_ahrs(tmp_path: Path) -> None:
+    """``eval.ahrs`` reaches the filter the variant flies; the params file holds each
+    library's defaults, written out."""
+    from impc.estimation.ahrs.config import AhrsConfig, MadgwickConfig
+
+    cfg, _ = load_config(REPO / "pipeline" / "params.yaml")
+    assert cfg.ahrs == AhrsConfig()
+    gains = AhrsConfig(madgwick=MadgwickConfig(beta_rad_s=0.25))
+    fl = load(Variant.MADGWICK_MPC, tmp_path, VehicleParams(), MPCConfig(), gains)
+    assert fl.estimator is not None
+    est = fl.estimator(np.eye(3)[None], np.zeros((1, 3)), np.zeros((1, 3)))
+    assert isinstance(est, FilteredStrapdown)
+    assert est.filter.beta == 0.25  # type: ignore[attr-defined]
+    default = load(Variant.MADGWICK_MPC, tmp_path, VehicleParams(), MPCConfig()).estimator
+    assert default is not None
+    assert default(np.eye(3)[None], np.zeros((1, 3)), np.zeros((1, 3))).filter.beta == 0.033  # type: ignore[attr-defined]
