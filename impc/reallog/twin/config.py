@@ -66,6 +66,28 @@ class TwinConfig(StrictConfig):
         description="rate change and mean specific force over windows this long "
         "(0: one IMU interval), s",
     )
+    select_horizon_s: float = Field(
+        0.25,
+        ge=0,
+        description="the candidate fits (select_windows_s x setpoint holds) are judged by "
+        "their open-loop rate replay error at this horizon on the last validation_fraction "
+        "of the used samples, the best refitted on all (0: no selection: window_s and "
+        "setpoint_hold as given), s",
+    )
+    select_windows_s: list[float] = Field(
+        [0.0, 0.02, 0.1, 0.25],
+        min_length=1,
+        description="candidate window_s of the selection (0: one IMU interval), s",
+    )
+    validation_folds: int = Field(
+        1,
+        ge=1,
+        description="contiguous folds of the used samples that judge the candidates, "
+        "each with the candidates fitted on the others (1: the last validation_fraction only)",
+    )
+    validation_fraction: float = Field(
+        0.2, gt=0, lt=1, description="with validation_folds = 1: the last part that judges"
+    )
     delay_max_s: float = Field(0.06, gt=0, description="largest control delay searched, s")
     tau_max_s: float = Field(0.08, gt=0, description="largest motor time constant searched, s")
     coarse_points: int = Field(13, ge=3, description="grid points per axis before refining")

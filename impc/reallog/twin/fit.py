@@ -148,12 +148,13 @@ class _Problem:
         return float((sse / sst).sum()), coef, 1.0 - sse / sst
 
 
-def windows(rows: I64, stride: int) -> tuple[I64, I64]:
-    """Windows of ``stride`` consecutive used IMU intervals: first and last sample index."""
+def windows(rows: I64, stride: int, step: int = 0) -> tuple[I64, I64]:
+    """Windows of ``stride`` consecutive used IMU intervals: first and last sample index;
+    one every ``step`` intervals (0: ``stride``, windows that do not overlap)."""
     breaks = np.flatnonzero(np.diff(rows) != 1) + 1
     ka, kb = [], []
     for run in np.split(rows, breaks):
-        starts = run[: len(run) - stride + 1 : stride]
+        starts = run[: len(run) - stride + 1 : step or stride]
         ka.append(starts)
         kb.append(starts + stride)
     return np.concatenate(ka).astype(np.int64), np.concatenate(kb).astype(np.int64)

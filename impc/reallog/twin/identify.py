@@ -28,7 +28,7 @@ from impc.io.atomic import atomic_dir
 from impc.io.flight import FlightLog
 from impc.reallog.twin.config import TwinConfig
 from impc.reallog.twin.data import fit_data, mean_thrust
-from impc.reallog.twin.fit import Fit, fit_twin, interval
+from impc.reallog.twin.fit import Fit, interval
 from impc.reallog.twin.geometry import (
     RotorGeometry,
     log_geometry,
@@ -36,6 +36,7 @@ from impc.reallog.twin.geometry import (
     vehicle_geometry,
     wrench_per_unit,
 )
+from impc.reallog.twin.replay import fit_for_replay
 from impc.sensors.noise import ImuNoiseParams
 from impc.sim.vehicle_file import IMU_PRESETS, VehicleFile, load_vehicle
 
@@ -169,11 +170,10 @@ def identify(
         raise LogError(f"{len(geo.yaw_coeff_m)} rotors: the twin format is a quadrotor", where)
     data, used = fit_data(flight, cfg, where, normalised_allocation(geo))
     sparse = used["setpoint_rate_hz"] < 0.5 * used["imu_rate_hz"]
-    linear = cfg.setpoint_hold == "linear" or (cfg.setpoint_hold == "auto" and sparse)
-    stride = max(1, round(cfg.window_s * used["imu_rate_hz"]))
-    used["setpoints_between_samples"] = "linear interpolation" if linear else "held"
-    used["window_imu_intervals"] = stride
-    point, reps = fit_twin(data, cfg, linear, stride)
+    point, reps, chosen = fit_for_replay(data, cfg, sparse, used["imu_rate_hz"])
+    used["setpoints_between_samples"] = "linear interpolation" if chosen["linear"] else "held"
+    used["window_imu_intervals"] = chosen["window_imu_intervals"]
+    used["fit_selection"] = chosen
     g = base.airframe.gravity_m_s2
     if point.thrust_gain_m_s2 <= g:
         raise LogError(f"thrust effectiveness {point.thrust_gain_m_s2:.3g} m/s² per unit: full "
