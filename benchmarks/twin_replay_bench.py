@@ -56,6 +56,16 @@ def _no_lag(gain: np.ndarray, offset: np.ndarray) -> Fit:
     return Fit(0.0, 0.0, 0.0, gain, offset, 0.0, np.zeros(4))
 
 
+def _paired_interval(se_a: np.ndarray, se_b: np.ndarray, n: int = 2000) -> str:
+    """Difference of the two RMSEs and its 95 % percentile interval over windows drawn with
+    replacement (seeded)."""
+    rng = np.random.default_rng(0)
+    i = rng.integers(0, len(se_a), (n, len(se_a)))
+    d = np.sqrt(se_a[i].mean(1)) - np.sqrt(se_b[i].mean(1))
+    lo, hi = np.percentile(d, [2.5, 97.5])
+    return f"{np.sqrt(se_a.mean()) - np.sqrt(se_b.mean()):+.4f} [{lo:+.4f}, {hi:+.4f}]"
+
+
 def bench(where: Path) -> tuple[dict[tuple[str, float], tuple[float, float, int]], ReplayPanel]:
     """(model, horizon s) -> (rate RMSE rad/s, attitude RMSE deg, windows); the figure panel."""
     flight = read_flight(where)
@@ -90,14 +100,19 @@ def bench(where: Path) -> tuple[dict[tuple[str, float], tuple[float, float, int]
         ka, kb = ka[inside], kb[inside]
         tw = data.t_imu_s[ka[:, None] + np.arange(s + 1)]
         q0, q1 = attitude_at(t_att, q_att, tw[:, 0]), attitude_at(t_att, q_att, tw[:, -1])
+        per_window: dict[str, np.ndarray] = {}
         for name, (fit, lin) in models.items():
             w = replay_rates(data, cfg, fit, lin, ka, s)
-            e_rate = np.sqrt(((data.gyro_rad_s[kb] - w[:, -1]) ** 2).sum(-1).mean())
+            se = ((data.gyro_rad_s[kb] - w[:, -1]) ** 2).sum(-1)
             e_att = np.sqrt((angle_error_deg(integrate_body_rate(q0, w, tw), q1) ** 2).mean())
-            out[(name, h)] = (float(e_rate), float(e_att), len(ka))
+            out[(name, h)] = (float(np.sqrt(se.mean())), float(e_att), len(ka))
+            per_window[name] = se
             if h == 0.25 and name != "hold":
                 panel.replayed[name] = (tw[:FIGURE_WINDOWS], w[:FIGURE_WINDOWS])
         if h == 0.25:
+            print(f"# {where.name} 0.25 s: twin - one_step rate RMSE "
+                  f"{_paired_interval(per_window['twin'], per_window['one_step'])} rad/s "
+                  "(95 % over resampled windows)", file=sys.stderr)  # fmt: skip
             span = slice(ka[0], kb[min(FIGURE_WINDOWS, len(kb)) - 1] + 1)
             panel = replace(panel, t_s=data.t_imu_s[span], gyro_rad_s=data.gyro_rad_s[span])
     print(f"# {where.name}: twin {'interpolated' if chosen['linear'] else 'held'} setpoints, "
