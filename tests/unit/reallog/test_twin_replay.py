@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from impc.errors import LogError
 from impc.io.reader import read_flight
 from impc.io.schema import TOPIC_CONTROL, TOPIC_IMU
 from impc.reallog.config import EffectivenessConfig
@@ -114,3 +115,17 @@ def test_replayed_rates_start_at_the_gyro_and_end_at_the_prediction(
     replay_figure([panel], tmp_path / "b.png")
     assert (tmp_path / "a.png").read_bytes() == (tmp_path / "b.png").read_bytes()
     assert (tmp_path / "a.png").stat().st_size > 10_000
+
+
+def test_selection_off_and_too_short_a_validation_part(replayed: dict[str, Any]) -> None:
+    data, cfg, twin = replayed["data"], replayed["cfg"], replayed["twin"]
+    head = replace(data, rows=data.rows[: round(0.8 * len(data.rows))])
+    off = cfg.model_copy(update={"select_horizon_s": 0.0})
+    point, _, info = fit_for_replay(head, off, False, 250.0)
+    assert info["window_imu_intervals"] == 1
+    assert info["linear"] is False
+    assert point.delay_s == pytest.approx(twin.delay_s, abs=1e-12)  # the chosen one: 1 interval
+    np.testing.assert_allclose(point.torque_gain_rad_s2, twin.torque_gain_rad_s2, rtol=1e-12)
+    long = cfg.model_copy(update={"select_horizon_s": 100.0})
+    with pytest.raises(LogError, match="shorter than select_horizon_s = 100 s"):
+        fit_for_replay(head, long, False, 250.0)
