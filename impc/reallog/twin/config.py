@@ -58,13 +58,14 @@ class TwinConfig(StrictConfig):
     setpoint_hold: Literal["auto", "hold", "linear"] = Field(
         "auto",
         description="between logged setpoints: hold (zero-order), linear, or auto "
-        "(linear where the setpoints are logged below half the IMU rate)",
+        "(linear where the setpoints are logged below half the IMU rate; with "
+        "select_horizon_s > 0: both are candidates there)",
     )
     window_s: float = Field(
         0.0,
         ge=0,
         description="rate change and mean specific force over windows this long "
-        "(0: one IMU interval), s",
+        "(0: one IMU interval; used only with select_horizon_s = 0), s",
     )
     select_horizon_s: float = Field(
         0.25,
