@@ -48,7 +48,7 @@ from impc.sim.vehicle_file import IRIS
 
 LOGS = ("px4_real_flight_stabilized", "px4_sitl_mission_groundtruth")
 HORIZONS_S = (0.1, 0.25, 0.5)
-MODELS = ("hold", "nominal", "one_step", "twin")
+MODELS = ("hold", "nominal", "one_step", "twin", "twin_selected")
 FIGURE_WINDOWS = 12
 
 
@@ -77,7 +77,10 @@ def bench(where: Path) -> tuple[dict[tuple[str, float], tuple[float, float, int]
     split = round(0.8 * len(data.rows))
     rate = used["imu_rate_hz"]
     sparse = used["setpoint_rate_hz"] < 0.5 * rate
-    twin, _, chosen = fit_for_replay(replace(data, rows=data.rows[:split]), cfg, sparse, rate)
+    fit_part = replace(data, rows=data.rows[:split])
+    twin, _, chosen = fit_for_replay(fit_part, cfg, sparse, rate)  # the stage's default
+    selected = cfg.model_copy(update={"select_horizon_s": 0.25})
+    twin_sel, _, chosen_sel = fit_for_replay(fit_part, selected, sparse, rate)
     ecfg = EffectivenessConfig()
     g = fit_gains(steps_from_log(flight), ecfg)
     zero = _no_lag(np.zeros(3), np.zeros(3))
@@ -86,6 +89,7 @@ def bench(where: Path) -> tuple[dict[tuple[str, float], tuple[float, float, int]
         "nominal": (_no_lag(np.array(ecfg.initial_torque_gain_rad_s2), np.zeros(3)), False),
         "one_step": (_no_lag(g.torque, g.torque_offset), False),
         "twin": (twin, bool(chosen["linear"])),
+        "twin_selected": (twin_sel, bool(chosen_sel["linear"])),
     }
     att = logged_attitude(flight)
     assert att is not None, where
@@ -107,11 +111,13 @@ def bench(where: Path) -> tuple[dict[tuple[str, float], tuple[float, float, int]
             e_att = np.sqrt((angle_error_deg(integrate_body_rate(q0, w, tw), q1) ** 2).mean())
             out[(name, h)] = (float(np.sqrt(se.mean())), float(e_att), len(ka))
             per_window[name] = se
-            if h == 0.25 and name != "hold":
+            if h == 0.25 and name not in ("hold", "twin_selected"):
                 panel.replayed[name] = (tw[:FIGURE_WINDOWS], w[:FIGURE_WINDOWS])
         if h == 0.25:
             print(f"# {where.name} 0.25 s: twin - one_step rate RMSE "
-                  f"{_paired_interval(per_window['twin'], per_window['one_step'])} rad/s "
+                  f"{_paired_interval(per_window['twin'], per_window['one_step'])} rad/s; "
+                  "selected - one_step "
+                  f"{_paired_interval(per_window['twin_selected'], per_window['one_step'])} rad/s "
                   "(95 % over resampled windows)", file=sys.stderr)  # fmt: skip
             span = slice(ka[0], kb[min(FIGURE_WINDOWS, len(kb)) - 1] + 1)
             panel = replace(panel, t_s=data.t_imu_s[span], gyro_rad_s=data.gyro_rad_s[span])

@@ -154,7 +154,7 @@ train_twin:               # `impc-pipeline train --variant twin --data datasets/
     px4_sitl_mission_groundtruth: {mass_kg: 1.5, geometry_file: pipeline/vehicles/iris.yaml}  # PX4 Gazebo Iris
   fit:
     setpoint_hold: auto   # linear between setpoints logged below half the IMU rate (actuator_controls_0 at 10 Hz)
-    select_horizon_s: 0.25  # candidate fits (select_windows_s x holds) judged by their open-loop rate replay at 0.25 s on the last 20 %
+    select_horizon_s: 0     # 0.25: candidate fits judged by their open-loop replay at 0.25 s (docs/TWIN.md: within noise here, 2x the time)
     delay_max_s: 0.06
     tau_max_s: 0.08
     bootstrap: {replicates: 40, blocks: 20, seed: 0, level: 0.95}

@@ -68,12 +68,13 @@ class TwinConfig(StrictConfig):
         "(0: one IMU interval; used only with select_horizon_s = 0), s",
     )
     select_horizon_s: float = Field(
-        0.25,
+        0.0,
         ge=0,
         description="the candidate fits (select_windows_s x setpoint holds) are judged by "
         "their open-loop rate replay error at this horizon on the last validation_fraction "
         "of the used samples, the best refitted on all (0: no selection: window_s and "
-        "setpoint_hold as given), s",
+        "setpoint_hold as given, the default: on the project's logs 0.25 s changed the held-out "
+        "replay by less than its noise at twice the fit's time; docs/TWIN.md), s",
     )
     select_windows_s: list[float] = Field(
         [0.0, 0.02, 0.1, 0.25],

@@ -60,7 +60,7 @@ def _no_lag(gain: np.ndarray, offset: np.ndarray) -> Fit:
 def replayed(truth_flight: dict[str, Any]) -> dict[str, Any]:
     where: Path = truth_flight["flight"]
     flight = read_flight(where, require=(TOPIC_IMU, TOPIC_CONTROL))
-    cfg = TwinConfig(bootstrap={"replicates": 0})
+    cfg = TwinConfig(bootstrap={"replicates": 0}, select_horizon_s=0.25)  # the selection on
     alloc = normalised_allocation(vehicle_geometry(truth_flight["vehicle"], "truth"))
     data, used = fit_data(flight, cfg, where, alloc)
     split = round(0.8 * len(data.rows))
