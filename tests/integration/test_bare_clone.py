@@ -3,8 +3,9 @@
 ``git clone`` of the committed tree into a temporary folder that holds nothing else, the
 smoke params copied over ``pipeline/params.yaml`` (as the README says), then ``dvc repro``:
 every stage runs (ingest reads the sample logs tracked in ``datasets/samples/``), the report
-is written, and a second ``dvc repro`` runs no stage. It checks what is committed (HEAD), so
-commit before running it locally.
+is written, and a second ``dvc repro`` runs no stage. A second bare clone, run from scratch,
+gives every stage's output the same hash (same params and seed, same bytes). It checks what
+is committed (HEAD), so commit before running it locally.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import subprocess
 from pathlib import Path
 
 import pytest
+import yaml
 
 ROOT = Path(__file__).resolve().parents[2]
 pytestmark = pytest.mark.slow
@@ -28,11 +30,9 @@ def _run(cmd: list[str], cwd: Path, timeout_s: float = 1800) -> str:
     return res.stdout + res.stderr
 
 
-@pytest.fixture(scope="module")
-def clone(tmp_path_factory: pytest.TempPathFactory) -> Path:
+def _bare_clone(home: Path) -> Path:
     if shutil.which("git") is None or not (ROOT / ".git").exists():
         pytest.fail("the bare-clone check needs git and a git checkout of the project")
-    home = tmp_path_factory.mktemp("user")
     repo = home / "impc-pipeline"
     _run(["git", "clone", "--quiet", "--no-hardlinks", str(ROOT), str(repo)], home)
     assert sorted(p.name for p in home.iterdir()) == ["impc-pipeline"]  # no shared/ beside it
@@ -40,8 +40,24 @@ def clone(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return repo
 
 
-def test_readme_main_command_runs_on_a_bare_clone(clone: Path) -> None:
-    out = _run(["dvc", "repro"], clone)
+def _out_hashes(repo: Path) -> dict[str, list[str]]:
+    lock = yaml.safe_load((repo / "dvc.lock").read_text(encoding="utf-8"))
+    return {s: [o["md5"] for o in v.get("outs", [])] for s, v in lock["stages"].items()}
+
+
+@pytest.fixture(scope="module")
+def clone(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return _bare_clone(tmp_path_factory.mktemp("user"))
+
+
+@pytest.fixture(scope="module")
+def first_repro(clone: Path) -> str:
+    """``dvc repro`` of the clone (its output); the tests below read what it wrote."""
+    return _run(["dvc", "repro"], clone)
+
+
+def test_readme_main_command_runs_on_a_bare_clone(clone: Path, first_repro: str) -> None:
+    out = first_repro
     for stage in ("generate", "ingest", "train@impc", "train_real", "train_ppo", "eval",
                   "eval_rotorpy", "report_rotorpy"):  # fmt: skip
         assert f"Running stage '{stage}'" in out, stage
@@ -54,3 +70,16 @@ def test_readme_main_command_runs_on_a_bare_clone(clone: Path) -> None:
     again = _run(["dvc", "repro"], clone)
     assert "Running stage" not in again
     assert "didn't change, skipping" in again
+
+
+def test_a_second_bare_clone_gives_every_output_the_same_hash(
+    clone: Path, first_repro: str, tmp_path_factory: pytest.TempPathFactory
+) -> None:
+    """Two clean runs of the same commit, params and seeds: every stage's outputs hash the
+    same (what the committed dvc.lock promises a user)."""
+    assert "Running stage" in first_repro
+    other = _bare_clone(tmp_path_factory.mktemp("user2"))
+    _run(["dvc", "repro"], other)
+    first, second = _out_hashes(clone), _out_hashes(other)
+    assert len(first) >= 15
+    assert first == second

@@ -98,15 +98,3 @@ def test_one_param_reruns_only_its_dependents(smoke: Path) -> None:
     status = _dvc(smoke, "status")
     assert "generate:" in status
     assert "train_ppo:" not in status  # PPO learns on the simulator, not from the logs
-
-
-@pytest.mark.slow
-def test_two_clean_runs_give_identical_output_hashes(tmp_path: Path) -> None:
-    locks = []
-    for name in ("a", "b"):
-        (tmp_path / name).mkdir()
-        repo = scratch_repo(tmp_path / name)
-        _dvc(repo, "repro")
-        lock = yaml.safe_load((repo / "dvc.lock").read_text())
-        locks.append({s: [o["md5"] for o in v.get("outs", [])] for s, v in lock["stages"].items()})
-    assert locks[0] == locks[1]
