@@ -29,7 +29,14 @@ from impc.control.gradients import ImplicitMPC
 from impc.control.ilqr.backend import BACKENDS, Backend, select_backend
 from impc.control.ilqr.result import SolveResult
 from impc.control.ilqr.torch_backend import gn_step, solve
-from impc.control.problem import OCPData, OCPStatic, build_problem, rollout, to_wrench
+from impc.control.problem import (
+    OCPData,
+    OCPStatic,
+    build_problem,
+    hover_reference,
+    rollout,
+    to_wrench,
+)
 from impc.control.settings import GradMode, ILQRConfig
 from impc.dynamics.mixer import mixer_matrix
 from impc.dynamics.vehicle import VehicleParams
@@ -115,30 +122,6 @@ class MPCSolution(NamedTuple):
         return self.u[:, 0]
 
 
-def hover_reference(
-    x_init: Tensor, mass_kg: Tensor, horizon: int, gravity_m_s2: float
-) -> tuple[Tensor, Tensor]:
-    """Hover at the current position: zero attitude, velocity and rates, ``u = [m g, 0, 0, 0]``.
-
-    Args:
-        x_init: (B, 12) current state (its position is held).
-        mass_kg: (B,) or () model mass (the thrust reference depends on it).
-        horizon: N.
-        gravity_m_s2: g.
-
-    Returns:
-        ``x_ref`` (B, N+1, 12) and ``u_ref`` (B, N, 4).
-    """
-    # x_init: (B, 12)
-    B = x_init.shape[0]
-    x_ref = torch.zeros(B, horizon + 1, 12, dtype=x_init.dtype, device=x_init.device)
-    x_ref[..., 0:3] = x_init[:, None, 0:3].detach()
-    T = (mass_kg * gravity_m_s2).expand(B)
-    zeros = torch.zeros(B, 3, dtype=x_init.dtype, device=x_init.device)
-    u_ref = torch.cat((T.unsqueeze(-1), zeros), -1).unsqueeze(1).expand(B, horizon, 4)
-    return x_ref, u_ref
-
-
 class _Constants(NamedTuple):
     """What :meth:`MPC.forward` builds from its config alone, for one (dtype, device, B)."""
 
@@ -215,7 +198,7 @@ class MPC(nn.Module):
             M = torch.eye(4, dtype=dtype, device=device)
         return M, lo.expand(B, 4), hi.expand(B, 4)
 
-    def forward(
+    def prepare(
         self,
         x_init: Tensor,
         mass_kg: Tensor,
@@ -226,29 +209,11 @@ class MPC(nn.Module):
         p: Tensor | None = None,
         Q_N: Tensor | None = None,
         p_N: Tensor | None = None,
-    ) -> MPCSolution:
-        """Solve the batch of MPC problems.
+    ) -> tuple[OCPData, OCPStatic, _Constants]:
+        """:meth:`forward`'s checked problem (data, static part, constants), before the solve.
 
-        Args:
-            x_init: (B, 12) initial states.
-            mass_kg: (B,) or () model mass, kg.
-            inertia_kgm2: (B, 3, 3) or (3, 3) model inertia, kg·m².
-            x_ref: (B, N+1, 12) or (B, N, 12) state reference (None: hover, see
-                :func:`hover_reference`); with N entries the last also serves as terminal.
-            u_ref: (B, N, 4) wrench reference (None: hover thrust of the model mass).
-            Q: (16, 16), (N, 16, 16) or (B, N, 16, 16) stage weights (None: config weights).
-            p: (16,), (N, 16) or (B, N, 16) linear stage weights (None: zero).
-            Q_N: (12, 12) or (B, 12, 12) terminal weight (None: config weights).
-            p_N: (12,) or (B, 12) terminal linear weight (None: zero).
-
-        Returns:
-            :class:`MPCSolution` (differentiable per ``config.grad_mode``).
-
-        Raises:
-            ValueError: a shape mismatch or non-finite value (the message names the argument).
-            ImpcError: infeasible limits (hover thrust outside what the actuators deliver).
+        Raises ValueError and ImpcError as :meth:`forward` does.
         """
-        # x_init: (B, 12) -> solution x: (B, N+1, 12), u: (B, N, 4)
         cfg = self.config
         N = cfg.horizon
         if x_init.dim() != 2 or x_init.shape[-1] != 12:
@@ -301,11 +266,48 @@ class MPC(nn.Module):
             pN.expand(B, 12),
             x_ref[:, -1],
         )
-        static = OCPStatic(M, lo, hi, cfg.dt_s, g)
+        return data, OCPStatic(M, lo, hi, cfg.dt_s, g), k
+
+    def forward(
+        self,
+        x_init: Tensor,
+        mass_kg: Tensor,
+        inertia_kgm2: Tensor,
+        x_ref: Tensor | None = None,
+        u_ref: Tensor | None = None,
+        Q: Tensor | None = None,
+        p: Tensor | None = None,
+        Q_N: Tensor | None = None,
+        p_N: Tensor | None = None,
+    ) -> MPCSolution:
+        """Solve the batch of MPC problems.
+
+        Args:
+            x_init: (B, 12) initial states.
+            mass_kg: (B,) or () model mass, kg.
+            inertia_kgm2: (B, 3, 3) or (3, 3) model inertia, kg·m².
+            x_ref: (B, N+1, 12) or (B, N, 12) state reference (None: hover, see
+                :func:`hover_reference`); with N entries the last also serves as terminal.
+            u_ref: (B, N, 4) wrench reference (None: hover thrust of the model mass).
+            Q: (16, 16), (N, 16, 16) or (B, N, 16, 16) stage weights (None: config weights).
+            p: (16,), (N, 16) or (B, N, 16) linear stage weights (None: zero).
+            Q_N: (12, 12) or (B, 12, 12) terminal weight (None: config weights).
+            p_N: (12,) or (B, 12) terminal linear weight (None: zero).
+
+        Returns:
+            :class:`MPCSolution` (differentiable per ``config.grad_mode``).
+
+        Raises:
+            ValueError: a shape mismatch or non-finite value (the message names the argument).
+            ImpcError: infeasible limits (hover thrust outside what the actuators deliver).
+        """
+        # x_init: (B, 12) -> solution x: (B, N+1, 12), u: (B, N, 4)
+        data, static, k = self.prepare(x_init, mass_kg, inertia_kgm2, x_ref, u_ref, Q, p, Q_N, p_N)
+        M = static.mix
         v_init = self._initial_guess(data, static)
         x, v, res = self._solve(data, static, v_init)
         self.last_result = res
-        if cfg.warm_start:
+        if self.config.warm_start:
             self._v_prev = res.v.detach()
         u = to_wrench(v, M)
         f = to_wrench(u, k.mixer_inverse)

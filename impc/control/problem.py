@@ -104,6 +104,30 @@ class Problem(NamedTuple):
         return int(self.C.shape[0])
 
 
+def hover_reference(
+    x_init: Tensor, mass_kg: Tensor, horizon: int, gravity_m_s2: float
+) -> tuple[Tensor, Tensor]:
+    """Hover at the current position: zero attitude, velocity and rates, ``u = [m g, 0, 0, 0]``.
+
+    Args:
+        x_init: (B, 12) current state (its position is held).
+        mass_kg: (B,) or () model mass (the thrust reference depends on it).
+        horizon: N.
+        gravity_m_s2: g.
+
+    Returns:
+        ``x_ref`` (B, N+1, 12) and ``u_ref`` (B, N, 4).
+    """
+    # x_init: (B, 12)
+    B = x_init.shape[0]
+    x_ref = torch.zeros(B, horizon + 1, 12, dtype=x_init.dtype, device=x_init.device)
+    x_ref[..., 0:3] = x_init[:, None, 0:3].detach()
+    T = (mass_kg * gravity_m_s2).expand(B)
+    zeros = torch.zeros(B, 3, dtype=x_init.dtype, device=x_init.device)
+    u_ref = torch.cat((T.unsqueeze(-1), zeros), -1).unsqueeze(1).expand(B, horizon, 4)
+    return x_ref, u_ref
+
+
 def _solve_mixer(M: Tensor, u: Tensor) -> Tensor:
     """v with ``M v = u`` over the last axis: u (..., 4) -> (..., 4)."""
     v: Tensor = torch.linalg.solve(M, u.unsqueeze(-1)).squeeze(-1)
@@ -182,6 +206,7 @@ __all__ = [
     "OCPStatic",
     "Problem",
     "build_problem",
+    "hover_reference",
     "rollout",
     "stage_gradients",
     "to_wrench",

@@ -20,6 +20,8 @@ reference).
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 import numpy.typing as npt
 import torch
@@ -275,6 +277,55 @@ def compact_problem(data: OCPData, static: OCPStatic) -> Problem:
     return build_problem(data._replace(Q=Q), static)
 
 
+class Packed(NamedTuple):
+    """One batch as the kernel takes it (batch-major numpy arrays; see :data:`Data`)."""
+
+    data: Data
+    bodies: Bodies
+    params: Params
+
+
+def pack(problem: Problem, v_init: Tensor, config: ILQRConfig) -> Packed:
+    """The kernel's arguments for ``problem`` from ``v_init`` (N, B, 4) (views where it can).
+
+    Raises:
+        ValueError: the problem is not float64 on the CPU.
+    """
+    # v_init: (N, B, 4); problem tensors time-major, passed batch-major to the kernel
+    if v_init.dtype != torch.float64 or v_init.device.type != "cpu":
+        raise ValueError("the numba solver needs float64 tensors on the CPU")
+    body = problem.body
+    data = (
+        _np(problem.x_init), _np(problem.C.transpose(0, 1)), _np(problem.c.transpose(0, 1)),
+        _np(problem.nu_ref.transpose(0, 1)), _np(problem.C_N), _np(problem.c_N),
+        _np(problem.x_ref_N), _np(problem.mix), _np(problem.lower), _np(problem.upper),
+        _np(v_init.transpose(0, 1)),
+    )  # fmt: skip
+    bodies = (
+        _np(body.inv_mass), _np(body.inertia), _np(body.inertia_inv), float(body.gravity_m_s2),
+        float(body.dt_s),
+    )  # fmt: skip
+    packed = ks.pack_settings(config)
+    return Packed(data, bodies, (packed.scalars, packed.alphas, packed.qp_steps))
+
+
+def run_packed(packed: Packed) -> SolveResult:
+    """Solve a packed batch: the serial kernel below ``PARALLEL_MIN_BATCH``, else threaded."""
+    Bn, N = packed.data[10].shape[0], packed.data[10].shape[1]
+    x = np.empty((Bn, N + 1, NX))
+    v = np.empty((Bn, N, NU))
+    side = np.empty((Bn, N, NU), dtype=np.int8)
+    cost = np.empty(Bn)
+    conv = np.empty(Bn, dtype=np.bool_)
+    its = np.empty(Bn, dtype=np.int64)
+    kernel = _solve_parallel if Bn >= PARALLEL_MIN_BATCH else _solve_serial
+    kernel(packed.data, packed.bodies, packed.params, (x, v, side, cost, conv, its))
+    return SolveResult(
+        _time_major(x), _time_major(v), torch.from_numpy(cost), torch.from_numpy(conv),
+        int(its.max()) if Bn else 0, _time_major(side), [],
+    )  # fmt: skip
+
+
 def solve(problem: Problem, v_init: Tensor, config: ILQRConfig) -> SolveResult:
     """:func:`.torch_backend.solve` in numba: same arguments, same :class:`SolveResult`.
 
@@ -288,35 +339,7 @@ def solve(problem: Problem, v_init: Tensor, config: ILQRConfig) -> SolveResult:
         :class:`SolveResult` with x (N+1, B, 12), v (N, B, 4), cost (B,), converged (B,),
         iterations (largest over the batch), side (N, B, 4) and an empty history.
     """
-    # v_init: (N, B, 4); problem tensors time-major, passed batch-major to the kernel
-    N, Bn = v_init.shape[0], v_init.shape[1]
-    if v_init.dtype != torch.float64 or v_init.device.type != "cpu":
-        raise ValueError("the numba solver needs float64 tensors on the CPU")
-    body = problem.body
-    x = np.empty((Bn, N + 1, NX))
-    v = np.empty((Bn, N, NU))
-    side = np.empty((Bn, N, NU), dtype=np.int8)
-    cost = np.empty(Bn)
-    conv = np.empty(Bn, dtype=np.bool_)
-    its = np.empty(Bn, dtype=np.int64)
-    kernel = _solve_parallel if Bn >= PARALLEL_MIN_BATCH else _solve_serial
-    data = (
-        _np(problem.x_init), _np(problem.C.transpose(0, 1)), _np(problem.c.transpose(0, 1)),
-        _np(problem.nu_ref.transpose(0, 1)), _np(problem.C_N), _np(problem.c_N),
-        _np(problem.x_ref_N), _np(problem.mix), _np(problem.lower), _np(problem.upper),
-        _np(v_init.transpose(0, 1)),
-    )  # fmt: skip
-    bodies = (
-        _np(body.inv_mass), _np(body.inertia), _np(body.inertia_inv), float(body.gravity_m_s2),
-        float(body.dt_s),
-    )  # fmt: skip
-    packed = ks.pack_settings(config)
-    params = (packed.scalars, packed.alphas, packed.qp_steps)
-    kernel(data, bodies, params, (x, v, side, cost, conv, its))
-    return SolveResult(
-        _time_major(x), _time_major(v), torch.from_numpy(cost), torch.from_numpy(conv),
-        int(its.max()) if Bn else 0, _time_major(side), [],
-    )  # fmt: skip
+    return run_packed(pack(problem, v_init, config))
 
 
 def numba_solve(
@@ -326,4 +349,13 @@ def numba_solve(
     return solve(compact_problem(data, static), v_init, config)
 
 
-__all__ = ["PARALLEL_MIN_BATCH", "compact_problem", "linearise_path", "numba_solve", "solve"]
+__all__ = [
+    "PARALLEL_MIN_BATCH",
+    "Packed",
+    "compact_problem",
+    "linearise_path",
+    "numba_solve",
+    "pack",
+    "run_packed",
+    "solve",
+]
