@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +12,7 @@ from scipy.spatial.transform import Rotation
 
 from impc.errors import LogError
 from impc.reallog.px4_tracking import attitude_tracking
+from impc.reallog.setpoint_steps import setpoint_steps
 
 SAMPLES = Path(__file__).parents[3] / "datasets" / "samples"
 SITL = SAMPLES / "px4_sitl_mission_groundtruth.ulg"
@@ -48,3 +50,52 @@ def test_a_log_without_land_detection_is_a_one_line_error() -> None:
         attitude_tracking(SAMPLES / "px4_handheld_tilt.ulg")
     assert "no vehicle_land_detected" in str(err.value)
     assert "\n" not in str(err.value)
+
+
+def _wxyz(roll_deg: np.ndarray) -> np.ndarray:
+    return Rotation.from_euler("x", roll_deg[:, None], degrees=True).as_quat(scalar_first=True)
+
+
+def test_a_first_order_response_to_a_10_deg_step_settles_in_closed_form() -> None:
+    """Steps at 1 s (10°, τ = 0.1 s), 4 s (10°, an undamped 2 Hz swing: not settled),
+    7 s (3°: too small), 9 s (10° but released after 0.5 s: no hold) and the release
+    (the log ends 0.8 s after it: no hold)."""
+    t_s = np.arange(0.0, 10.3, 1e-3)
+    sp = np.zeros_like(t_s)
+    sp[t_s >= 1.0] = 10.0
+    sp[t_s >= 4.0] = 20.0
+    sp[t_s >= 7.0] = 23.0
+    sp[(t_s >= 9.0) & (t_s < 9.5)] = 33.0
+    tau_s = 0.1
+    roll = sp.copy()
+    first = (t_s >= 1.0) & (t_s < 4.0)
+    roll[first] = 10.0 * (1.0 - np.exp(-(t_s[first] - 1.0) / tau_s))
+    hold_end_s = 5.1  # the end of the rise (4.1 s) + the 1 s hold
+    swing = (t_s >= 4.0) & (t_s < 7.0)
+    roll[swing] = 20.0 + 5.0 * np.cos(2 * np.pi * 2.0 * (hold_end_s - t_s[swing]))
+    t_us = np.round(t_s * 1e6).astype(np.int64)
+    steps = setpoint_steps(t_us, _wxyz(roll), _wxyz(sp), step_min_deg=5.0, hold_s=1.0)
+    assert [round(s.t_s, 6) for s in steps] == [1.0, 4.0]
+    assert [s.size_deg for s in steps] == pytest.approx([10.0, 10.0], abs=1e-9)
+    # |e| = 10 e^(-t/τ) leaves the ±1.5° band (around a steady ~0) at τ ln(10/1.5)
+    assert steps[0].settling_s == pytest.approx(tau_s * np.log(10.0 / 1.5), abs=1.5e-3)
+    assert steps[1].settling_s is None  # ends at the peak of the swing, 5° from its mean
+
+
+def test_step_fields_of_the_sample_logs() -> None:
+    """Neither sample holds a step of 5°: the mission's setpoint drifts by < 4° between
+    messages and the stabilized flight's is a stick pilot's continuous one; at 2° the
+    stabilized flight has two, both settled."""
+    for name in ("px4_sitl_mission_groundtruth", "px4_real_flight_stabilized"):
+        ours = attitude_tracking(SAMPLES / f"{name}.ulg")
+        assert (ours.steps_found, ours.steps_settled, ours.steps) == (0, 0, ())
+        assert ours.settling_median_s is None and ours.settling_max_s is None
+        assert "the log has none" in ours.steps_note
+    small = attitude_tracking(SAMPLES / "px4_real_flight_stabilized.ulg", step_min_deg=2.0)
+    assert small.steps_found == 2 and small.steps_settled <= small.steps_found
+    assert all(s.size_deg >= 2.0 for s in small.steps)
+    assert all(0.0 <= s.t_s <= 200.0 for s in small.steps)  # seconds from the log's start
+    assert small.settling_median_s is not None and small.settling_max_s is not None
+    assert 0.0 <= small.settling_median_s <= small.settling_max_s < 1.0
+    doc = json.loads(json.dumps(small.to_json()))
+    assert doc["steps"][0]["size_deg"] == pytest.approx(small.steps[0].size_deg)
