@@ -89,13 +89,16 @@ def test_step_fields_of_the_sample_logs() -> None:
     for name in ("px4_sitl_mission_groundtruth", "px4_real_flight_stabilized"):
         ours = attitude_tracking(SAMPLES / f"{name}.ulg")
         assert (ours.steps_found, ours.steps_settled, ours.steps) == (0, 0, ())
-        assert ours.settling_median_s is None and ours.settling_max_s is None
+        assert ours.settling_median_s is None
+        assert ours.settling_max_s is None
         assert "the log has none" in ours.steps_note
     small = attitude_tracking(SAMPLES / "px4_real_flight_stabilized.ulg", step_min_deg=2.0)
-    assert small.steps_found == 2 and small.steps_settled <= small.steps_found
+    assert small.steps_found == 2
+    assert small.steps_settled <= small.steps_found
     assert all(s.size_deg >= 2.0 for s in small.steps)
     assert all(0.0 <= s.t_s <= 200.0 for s in small.steps)  # seconds from the log's start
-    assert small.settling_median_s is not None and small.settling_max_s is not None
+    assert small.settling_median_s is not None
+    assert small.settling_max_s is not None
     assert 0.0 <= small.settling_median_s <= small.settling_max_s < 1.0
     doc = json.loads(json.dumps(small.to_json()))
     assert doc["steps"][0]["size_deg"] == pytest.approx(small.steps[0].size_deg)
