@@ -15,7 +15,8 @@ the twin's never-worse gate kept the classic IMU (``twin.json``, ``denoiser``), 
 says so with the gate's reason; where a gate ever takes a denoiser, it is not flown: the
 denoiser of ``train_real`` learned the log's own sensor, while the twin's IMU is a noise
 model of the grade in its vehicle file. Writes ``<twin_dir>/NAME/`` atomically: flights.csv,
-twin_table.{md,csv}, metrics.json, report.md.
+twin_table.{md,csv}, metrics.json, report.md and its figures (:mod:`impc.report.twin_figures`:
+RMSE and ST per cell with the log's own as a reference; both rows' flights from 20°).
 """
 
 from __future__ import annotations
@@ -38,6 +39,7 @@ from impc.io.atomic import atomic_dir
 from impc.io.reader import read_metadata
 from impc.reallog.px4_tracking import attitude_tracking
 from impc.report.tables import aggregate, plus_minus, to_markdown, write_table
+from impc.report.twin_figures import ATTITUDE_CELL, twin_figures
 from impc.scale.executor import open_executor
 from impc.sim.config import SimConfig
 from impc.sim.plant import Controller
@@ -124,9 +126,11 @@ def run(
     with open_executor(paths.executor) as ex:
         flown = fly_cells(flyables, cells, cfg.seeds_per_cell, twin.airframe,
                           SimConfig(imu=twin.imu), cfg.seed, shard_flights=cfg.batch_size,
-                          executor=ex, on_done=shard_done)  # fmt: skip
+                          executor=ex, on_done=shard_done,
+                          keep=lambda c: (c.kind, c.level) == ATTITUDE_CELL)  # fmt: skip
     flights = pl.concat([df for df, _ in flown])
-    table = _table(aggregate(flights))
+    agg = aggregate(flights)
+    table = _table(agg)
     tracking = _log_tracking(paths.real_dir / name, root)
     gate = _denoiser_gate(Path(twin_dir))
     metrics = {"twin": name, "rows": table.to_dicts(), "log_attitude_tracking": tracking,
@@ -136,8 +140,37 @@ def run(
         flights.write_csv(out / "flights.csv")
         write_table(table, out / "twin_table")
         (out / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True) + "\n")
-        (out / "report.md").write_text(_report(name, twin, nominal, table, tracking, cfg, gate))
+        kept = {fl.variant.value: k for fl, (_, k) in zip(flyables, flown, strict=True)}
+        figures = twin_figures(agg, kept, {v.value: label for v, label in _ROWS.items()},
+                               tracking, out)  # fmt: skip
+        report = _report(name, twin, nominal, table, tracking, cfg, gate) + _figures_md(figures)
+        (out / "report.md").write_text(report)
     return metrics
+
+
+def _figures_md(figures: list[tuple[str, str]]) -> str:
+    """The report's figure links."""
+    return "\n## Figures\n\n" + "".join(f"![{c}]({f})\n\n" for c, f in figures)
+
+
+def _steps_md(tracking: dict[str, Any]) -> str:
+    """The log's settling after its setpoint steps, beside its RMSE."""
+    if not tracking["steps_found"]:
+        return f"Settling after setpoint steps: not measured, {tracking['steps_note']}.\n"
+    listed = ", ".join(
+        f"{s['t_s']:.1f} s ({s['size_deg']:.1f}°: "
+        + ("not settled" if s["settling_s"] is None else f"{s['settling_s']:.3f} s")
+        + ")"
+        for s in tracking["steps"]
+    )
+    settled = (f"median {tracking['settling_median_s']:.3f} s, max "
+               f"{tracking['settling_max_s']:.3f} s" if tracking["steps_settled"]
+               else "none settled")  # fmt: skip
+    return (
+        f"Settling after setpoint steps (the ST of the rows above, ±1.5° of the steady error "
+        f"to the post-step setpoint): {tracking['steps_found']} step(s), "
+        f"{tracking['steps_settled']} settled, {settled}; at {listed}.\n"
+    )
 
 
 def _denoiser_gate(twin_dir: Path) -> dict[str, Any]:
@@ -184,6 +217,7 @@ def _report(
             f"pitch {tracking['pitch_rmse_deg']:.3f}° RMS. Not the same disturbances as the "
             "cells above: the log's own flight, not a scenario.\n"
         )
+        lines.append(_steps_md(tracking))
     if gate["denoiser"] == "classic":
         lines.append(
             "## iMPC and IMU⁺+MPC on this twin\n\nThe twin's never-worse gate kept the classic "

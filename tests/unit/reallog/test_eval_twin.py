@@ -59,10 +59,13 @@ def test_both_rows_fly_on_the_twin_and_repeat_their_bytes(tmp_path: Path) -> Non
     assert "motor lag 15.0 ms, control delay 8.0 ms" in report
     assert metrics["denoiser_gate"] == gate_of(twin)
     assert "kept the classic IMU (every denoiser makes it worse), so iMPC" in report
-    flights = (out / "flights.csv").read_bytes()
+    assert "](twin_metrics.png)" in report
+    assert "](twin_attitude_20deg.png)" in report  # the tilt_20 cell is flown here
+    written = {f: (out / f).read_bytes() for f in
+               ("flights.csv", "twin_metrics.png", "twin_attitude_20deg.png")}  # fmt: skip
     again = CliRunner().invoke(app, args)
     assert again.exit_code == 0, again.output
-    assert (out / "flights.csv").read_bytes() == flights
+    assert {f: (out / f).read_bytes() for f in written} == written
 
 
 def test_a_folder_without_a_twin_is_a_one_line_error(tmp_path: Path) -> None:
