@@ -230,6 +230,7 @@ stages:
         - impc/stages/eval_twin.py
         - impc/stages/sections.py
         - impc/reallog/px4_tracking.py
+        - impc/reallog/setpoint_steps.py
         - impc/reallog/twin/config.py
         - impc/evaluation
         - impc/control
