@@ -5,10 +5,12 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import pytest
 import yaml
 from typer.testing import CliRunner
 
 from impc.cli import app
+from impc.reallog.px4_tracking import attitude_tracking
 from tests.unit.reallog.conftest import write_vehicle_file
 
 REPO = Path(__file__).parents[3]
@@ -76,3 +78,23 @@ def test_a_folder_without_a_twin_is_a_one_line_error(tmp_path: Path) -> None:
         f"error: {tmp_path}: no vehicle.yaml (run `impc-pipeline train --variant twin`)"
     ]
     assert not (tmp_path / "twin").exists()
+
+
+def test_the_logs_tracking_and_its_steps_stand_beside_the_rows(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """With a source log measured (the stabilized sample, steps of 2° and more)."""
+    twin, params = _setup(tmp_path)
+    log = REPO / "datasets" / "samples" / "px4_real_flight_stabilized.ulg"
+    measured = attitude_tracking(log, step_min_deg=2.0).to_json()
+    monkeypatch.setattr("impc.stages.eval_twin._log_tracking", lambda *_: measured)
+    res = CliRunner().invoke(app, ["eval-twin", "--twin", str(twin), "--params", str(params)])
+    assert res.exit_code == 0, res.output
+    out = tmp_path / "twin" / "small_quad"
+    tracking = json.loads((out / "metrics.json").read_text())["log_attitude_tracking"]
+    assert tracking["steps_found"] == 2
+    assert [round(s["t_s"], 1) for s in tracking["steps"]] == [24.9, 40.2]
+    report = (out / "report.md").read_text()
+    assert "rotation angle to the setpoint 1.259° RMS" in report
+    assert "2 step(s), 2 settled, median 0.025 s, max 0.050 s" in report
+    assert "at 24.9 s (2.5°: 0.000 s), 40.2 s (2.3°: 0.050 s)" in report
