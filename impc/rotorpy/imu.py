@@ -24,6 +24,7 @@ from typing import Protocol
 
 import numpy as np
 import torch
+from scipy.spatial.transform import Rotation
 
 from impc.arrays import F64
 from impc.rotorpy.rng import LegacyStream, stream_seed
@@ -84,22 +85,44 @@ class RotorPyImuBank:
             for b in range(len(seeds))
         ]
         self.streams = [LegacyStream(stream_seed(s, 1)) for s in seeds]
+        self._check_vectorisable()
+        imu = self.imus[0]  # per flight only the biases differ
+        self._R_BS, self._gravity_w, self._rate_scale = imu.R_BS, imu.gravity_vector, imu.rate_scale
+        self._accel_sigma, self._gyro_sigma = np.abs(imu.accel_variance), np.abs(imu.gyro_variance)
+        self._accel_bias = np.stack([i.accel_bias for i in self.imus])[:, None]  # (B, 1, 3)
+        self._gyro_bias = np.stack([i.gyro_bias for i in self.imus])[:, None]
         self.gyro_cov = ours.gyro_cov.numpy()
         self.accel_cov = ours.accel_cov.numpy()
 
+    def _check_vectorisable(self) -> None:
+        """The IMUs are what :meth:`measure`'s equation assumes (built so above)."""
+        for imu in self.imus:
+            assert not imu.p_BS.any(), "IMU off the centre of mass"
+            assert not imu.accel_random_walk.any(), "accelerometer bias random walk"
+            assert not imu.gyro_random_walk.any(), "gyro bias random walk"
+
     def measure(self, q_xyzw: F64, omega_b: F64, vdot_w: F64, wdot_b: F64) -> tuple[F64, F64]:
-        """RotorPy's measurement of every sample, flight by flight in its own stream."""
+        """RotorPy's ``Imu.measurement`` of every sample, all flights at once.
+
+        Its equation, with this bank's IMU at the centre of mass (``p_BS = 0``, so the lever
+        terms vanish) and no bias random walk (each sample's bias step adds exactly 0):
+        ``accel = R_BSᵀR_WBᵀ(v̇ − g) + b_a + s·n_a``, ``gyro = ω + b_g + s·n_g`` with
+        ``s = √(rate/2)``. Each flight's normals come from its own stream in RotorPy's order
+        per sample (accelerometer and gyro bias steps, then accelerometer and gyro noise), so
+        the samples are the per-sample loop's (``tests/unit/rotorpy/test_rotorpy_imu.py``
+        holds them to RotorPy's ``Imu`` bit for bit) at a fraction of its cost.
+        """
+        # q_xyzw: (B, n, 4); omega_b, vdot_w, wdot_b: (B, n, 3) -> gyro, accel (B, n, 3)
         B, n = omega_b.shape[:2]
-        gyro, accel = np.empty((B, n, 3)), np.empty((B, n, 3))
-        for b, (imu, stream) in enumerate(zip(self.imus, self.streams, strict=True)):
-            with stream.active():
-                for k in range(n):
-                    m = imu.measurement(
-                        {"q": q_xyzw[b, k], "w": omega_b[b, k]},
-                        {"vdot": vdot_w[b, k], "wdot": wdot_b[b, k]},
-                        with_noise=not self.noise_free,
-                    )
-                    gyro[b, k], accel[b, k] = m["gyro"], m["accel"]
+        per = 6 if self.noise_free else 12  # normals RotorPy draws per sample
+        z = np.stack([s.standard_normal(n * per) for s in self.streams]).reshape(B, n, -1, 3)
+        R_WB = Rotation.from_quat(q_xyzw.reshape(-1, 4)).as_matrix().reshape(B, n, 3, 3)
+        R_SW = self._R_BS.T @ R_WB.swapaxes(-1, -2)
+        accel = (R_SW @ (vdot_w - self._gravity_w)[..., None])[..., 0] + self._accel_bias
+        gyro = omega_b.astype(float) + self._gyro_bias
+        if not self.noise_free:
+            accel += self._rate_scale * (0.0 + self._accel_sigma * z[:, :, 2])
+            gyro += self._rate_scale * (0.0 + self._gyro_sigma * z[:, :, 3])
         return gyro, accel
 
 

@@ -12,9 +12,10 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from contextlib import contextmanager
-from typing import Any
 
 import numpy as np
+
+from impc.arrays import F64
 
 
 def stream_seed(seed: int, stream: int) -> int:
@@ -30,18 +31,25 @@ class LegacyStream:
     """
 
     def __init__(self, seed: int) -> None:
-        self._state: dict[str, Any] = np.random.RandomState(seed).get_state(legacy=False)
+        self._generator = np.random.RandomState(seed)
 
     @contextmanager
     def active(self) -> Iterator[None]:
         """Make this stream numpy's global generator inside the ``with`` block."""
         saved = np.random.get_state(legacy=False)  # noqa: NPY002 (RotorPy's generator)
-        np.random.set_state(self._state)  # noqa: NPY002
+        np.random.set_state(self._generator.get_state(legacy=False))  # noqa: NPY002
         try:
             yield
         finally:
-            self._state = np.random.get_state(legacy=False)  # noqa: NPY002
+            self._generator.set_state(np.random.get_state(legacy=False))  # noqa: NPY002
             np.random.set_state(saved)  # noqa: NPY002
+
+    def standard_normal(self, n: int) -> F64:
+        """The stream's next ``n`` standard normals: what ``np.random.normal`` calls of
+        ``n`` values in all would draw from it inside :meth:`active` (legacy Gaussian, the
+        cached second value included)."""
+        out: F64 = self._generator.standard_normal(n)
+        return out
 
 
 __all__ = ["LegacyStream", "stream_seed"]
