@@ -39,11 +39,14 @@ STATE_SIZE = 20
 
 @contextmanager
 def float64_default() -> Iterator[None]:
-    """torch's default dtype is float64 inside the block."""
+    """torch's default dtype is float64 inside the block, and no op records for autograd
+    (``torch.inference_mode``: nothing here is differentiated, and RotorPy's model is
+    ~100 small ops per derivative whose bookkeeping this skips; same arithmetic)."""
     saved = torch.get_default_dtype()
     torch.set_default_dtype(torch.float64)
     try:
-        yield
+        with torch.inference_mode():
+            yield
     finally:
         torch.set_default_dtype(saved)
 
@@ -153,8 +156,8 @@ class RotorPyPhysics:
     def freeze(self, mask: npt.NDArray[np.bool_], frozen: F64) -> None:
         """Hold the vehicles in ``mask`` (B,) at their ``frozen`` (B, 20) states."""
         if mask.any():
-            m = torch.from_numpy(mask)
-            self.s[m] = torch.from_numpy(frozen[mask])
+            with float64_default():
+                self.s[torch.from_numpy(mask)] = torch.from_numpy(frozen[mask])
 
 
 __all__ = ["STATE_SIZE", "RotorPyPhysics", "float64_default", "hover_state"]
