@@ -127,14 +127,9 @@ class _Problem:
         X = np.zeros((r, 4, 2))
         X[:, :3, 0], X[:, :3, 1], X[:, 3, 0] = ia, (self.tb - self.ta)[:, None], aT
         y = np.concatenate((self.y_rate, self.y_f[:, None]), -1)
-        K = self.n_blocks
-        xtx = np.zeros((K, 4, 2, 2))
-        np.add.at(xtx, self.block_of, X[:, :, :, None] * X[:, :, None, :])
-        xty = np.zeros((K, 4, 2))
-        np.add.at(xty, self.block_of, X * y[:, :, None])
-        yty = np.zeros((K, 4))
-        np.add.at(yty, self.block_of, y * y)
-        return xtx, xty, yty
+        k, n = self.block_of, self.n_blocks
+        return (block_sums(X[:, :, :, None] * X[:, :, None, :], k, n),
+                block_sums(X * y[:, :, None], k, n), block_sums(y * y, k, n))  # fmt: skip
 
     def solve(self, delay_s: float, tau_s: float, w: F64) -> tuple[float, F64, F64]:
         """Loss, coefficients (4, 2) and R² (4,) with block weights ``w`` (K,)."""
@@ -146,6 +141,15 @@ class _Problem:
         sse = np.einsum("k,kc->c", w, yty) - np.einsum("ci,ci->c", coef, b)
         sst = np.where(self.sst > 0, self.sst, 1.0) * w.sum() / self.n_blocks
         return float((sse / sst).sum()), coef, 1.0 - sse / sst
+
+
+def block_sums(a: F64, block_of: I64, n_blocks: int) -> F64:
+    """(n_blocks, ...) sums of ``a`` (r, ...) over the rows of each block ``block_of`` (r,):
+    ``np.add.at`` into zeros, by one ``np.bincount`` per element (the same additions in the
+    same order, so the same bits; ~2x faster)."""
+    flat = a.reshape(len(a), -1)
+    out = np.stack([np.bincount(block_of, flat[:, j], n_blocks) for j in range(flat.shape[1])], -1)
+    return out.reshape((n_blocks, *a.shape[1:]))
 
 
 def windows(rows: I64, stride: int, step: int = 0) -> tuple[I64, I64]:
@@ -222,4 +226,4 @@ def interval(values: F64, level: float) -> list[float] | None:
     return [float(lo), float(hi)]
 
 
-__all__ = ["Fit", "FitData", "fit_twin", "interval", "predict_rate_change", "windows"]
+__all__ = ["Fit", "FitData", "block_sums", "fit_twin", "interval", "predict_rate_change", "windows"]

@@ -11,7 +11,7 @@ from scipy.signal import lsim
 
 from impc.dynamics.vehicle import VehicleParams
 from impc.reallog.twin.config import TwinConfig
-from impc.reallog.twin.fit import FitData, fit_twin
+from impc.reallog.twin.fit import FitData, block_sums, fit_twin
 from impc.reallog.twin.geometry import (
     log_geometry,
     normalised_allocation,
@@ -78,3 +78,13 @@ def test_fit_recovers_a_non_integer_delay_and_lag_of_lsim() -> None:
     assert fit.tau_s == pytest.approx(0.021, rel=0.03)
     assert fit.thrust_gain_m_s2 == pytest.approx(20.0, rel=5e-3)
     np.testing.assert_allclose(fit.torque_gain_rad_s2, gains[1:], rtol=5e-3)
+
+
+def test_block_sums_are_np_add_at_bit_for_bit() -> None:
+    rng = np.random.default_rng(3)
+    a = rng.normal(size=(5000, 4, 2)) * 10.0 ** rng.uniform(-4, 4, size=(5000, 1, 1))
+    edges = np.linspace(0, len(a), 8).round().astype(np.int64)
+    block_of = np.repeat(np.arange(7), np.diff(edges))
+    ref = np.zeros((7, 4, 2))
+    np.add.at(ref, block_of, a)
+    np.testing.assert_array_equal(block_sums(a, block_of, 7), ref)
