@@ -33,8 +33,11 @@ def _rotorpy_loop(
     for b, (imu, stream) in enumerate(zip(imus, streams, strict=True)):
         with stream.active():
             for k in range(omega.shape[1]):
-                m = imu.measurement({"q": q[b, k], "w": omega[b, k]},
-                                    {"vdot": vdot[b, k], "wdot": wdot[b, k]}, with_noise=noise)  # fmt: skip
+                state, accel_k = (
+                    {"q": q[b, k], "w": omega[b, k]},
+                    {"vdot": vdot[b, k], "wdot": wdot[b, k]},
+                )
+                m = imu.measurement(state, accel_k, with_noise=noise)
                 gyro[b, k], accel[b, k] = m["gyro"], m["accel"]
     return gyro, accel
 
