@@ -40,6 +40,7 @@ Decisions (evidence from the installed sources of rosbags 0.11.9 and mcap 1.6.0)
 from __future__ import annotations
 
 import functools
+from collections.abc import Callable
 from pathlib import Path
 from typing import IO, Any
 
@@ -60,7 +61,9 @@ from rosbags.interfaces import (
     QosTime,
 )
 from rosbags.rosbag2 import Writer
+from rosbags.rosbag2 import writer as _rosbags_writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode, StoragePlugin
+from rosbags.rosbag2.metadata import dump_qos_v8
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
@@ -111,6 +114,37 @@ DEFAULT_QOS = Qos(
 def typestore() -> Typestore:
     """The ROS 2 Humble typestore (these four message types are unchanged up to Rolling)."""
     return get_typestore(Stores.ROS2_HUMBLE)
+
+
+@functools.cache
+def _definition(msgtype: str) -> tuple[str, str]:
+    """(message definition, RIHS01 hash) of ``msgtype``: what rosbags' ``add_connection``
+    derives from the typestore for every connection of every bag, the same strings each time."""
+    store = typestore()
+    return store.generate_msgdef(msgtype, ros_version=2)[0], store.hash_rihs01(msgtype)
+
+
+def _memoised_qos_dump(dump: Callable[[list[Qos]], str]) -> Callable[[list[Qos]], str]:
+    """``dump`` (rosbags' ``dump_qos_v8``) remembered per QoS list.
+
+    rosbags renders a connection's QoS profiles to YAML with a new ruamel emitter twice per
+    connection (``add_connection`` and ``close``), ~5 ms each: with 7 connections a flight,
+    a third of ``generate``. The profiles are frozen dataclasses and the text depends on
+    nothing else, so the remembered text is the same string (a test).
+    """
+    texts: dict[tuple[Qos, ...], str] = {}
+
+    def dump_qos(qos: list[Qos]) -> str:
+        key = tuple(qos)
+        if key not in texts:
+            texts[key] = dump(qos)
+        return texts[key]
+
+    return dump_qos
+
+
+# rosbags' writer looks the function up in its module at each call: remember it there.
+_rosbags_writer.dump_qos_v8 = _memoised_qos_dump(dump_qos_v8)  # type: ignore[attr-defined,assignment]
 
 
 class _McapStorage:
@@ -265,10 +299,12 @@ def write_flight(out_dir: Path, flight: FlightLog) -> None:
             by_topic = {}  # one connection per topic; /tf has two series
             for topic, msgtype, _ in encoded:
                 if topic not in by_topic:
+                    msgdef, rihs01 = _definition(msgtype)
                     by_topic[topic] = bag.add_connection(
                         topic,
                         msgtype,
-                        typestore=typestore(),
+                        msgdef=msgdef,
+                        rihs01=rihs01,
                         serialization_format=MESSAGE_ENCODING,
                         offered_qos_profiles=[DEFAULT_QOS],
                     )
