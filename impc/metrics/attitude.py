@@ -69,11 +69,18 @@ def settling_time_s(
     return float(t_s[last_out + 1])
 
 
-def rotation_rmse_rad(q_est_wxyz: F64, q_true_wxyz: F64) -> float:
-    """RMS over time of the angle of ``R_estᵀ R_true`` (n samples of quaternions (n, 4))."""
+def rotation_angle_rad(q_est_wxyz: F64, q_true_wxyz: F64) -> F64:
+    """Per-sample angle (n,) of ``R_estᵀ R_true``, rad, in [0, π] (quaternions (n, 4), w x y z;
+    :meth:`scipy.spatial.transform.Rotation.magnitude`)."""
     r_est = Rotation.from_quat(np.asarray(q_est_wxyz), scalar_first=True)
     r_true = Rotation.from_quat(np.asarray(q_true_wxyz), scalar_first=True)
-    angle = (r_est.inv() * r_true).magnitude()
+    angle: F64 = np.asarray((r_est.inv() * r_true).magnitude(), dtype=np.float64)
+    return angle
+
+
+def rotation_rmse_rad(q_est_wxyz: F64, q_true_wxyz: F64) -> float:
+    """RMS over time of the angle of ``R_estᵀ R_true`` (n samples of quaternions (n, 4))."""
+    angle = rotation_angle_rad(q_est_wxyz, q_true_wxyz)
     return float(np.sqrt(np.mean(angle**2)))
 
 
@@ -118,6 +125,7 @@ __all__ = [
     "AttitudeMetrics",
     "attitude_error_deg",
     "attitude_metrics",
+    "rotation_angle_rad",
     "rotation_rmse_rad",
     "settling_time_s",
     "wrap_deg",

@@ -16,8 +16,9 @@ import torch
 from scipy.spatial.transform import Rotation, Slerp
 
 from impc.arrays import F64
-from impc.dynamics.rotation import quat_multiply, quat_to_rotvec, rotvec_to_quat
+from impc.dynamics.rotation import quat_multiply, rotvec_to_quat
 from impc.io.flight import FlightLog
+from impc.metrics.attitude import rotation_angle_rad
 
 
 def logged_attitude(flight: FlightLog) -> tuple[F64, F64, str] | None:
@@ -55,10 +56,7 @@ def integrate_body_rate(q0_wxyz: F64, omega_rad_s: F64, t_s: F64) -> F64:
 
 def angle_error_deg(q_pred_wxyz: F64, q_true_wxyz: F64) -> F64:
     """(w,) rotation angle between two attitudes (w, 4), degrees."""
-    qp = torch.as_tensor(q_pred_wxyz, dtype=torch.float64)
-    conj = qp * torch.tensor([1.0, -1.0, -1.0, -1.0], dtype=torch.float64)
-    rel = quat_multiply(conj, torch.as_tensor(q_true_wxyz, dtype=torch.float64))
-    out: F64 = np.degrees(quat_to_rotvec(rel).norm(dim=-1).numpy())
+    out: F64 = np.degrees(rotation_angle_rad(q_pred_wxyz, q_true_wxyz))
     return out
 
 

@@ -11,6 +11,7 @@ from scipy.spatial.transform import Rotation
 from impc.metrics.attitude import (
     attitude_error_deg,
     attitude_metrics,
+    rotation_angle_rad,
     rotation_rmse_rad,
     settling_time_s,
     wrap_deg,
@@ -45,3 +46,18 @@ def test_wrapping_and_rotation_rmse() -> None:
     q_true = Rotation.identity(10).as_quat(scalar_first=True)
     q_est = Rotation.from_rotvec(np.tile([0.0, 0.0, 0.01], (10, 1))).as_quat(scalar_first=True)
     assert rotation_rmse_rad(q_est, q_true) == pytest.approx(0.01)
+
+
+def test_rotation_angle_per_sample_against_scipy_and_a_known_angle() -> None:
+    rng = np.random.default_rng(3)
+    r_est, r_true = Rotation.random(50, random_state=rng), Rotation.random(50, random_state=rng)
+    q_est, q_true = r_est.as_quat(scalar_first=True), r_true.as_quat(scalar_first=True)
+    angle = rotation_angle_rad(q_est, q_true)
+    # the angle of R_estᵀ R_true is the magnitude of the rotation vector of R_true R_estᵀ too
+    want = np.linalg.norm((r_true * r_est.inv()).as_rotvec(), axis=-1)
+    assert angle.shape == (50,)
+    assert np.allclose(angle, want, atol=1e-12)
+    assert rotation_rmse_rad(q_est, q_true) == pytest.approx(np.sqrt(np.mean(want**2)))
+    # a 0.3 rad turn about x on top of each estimate, the quaternion's sign flipped: 0.3 rad
+    turned = (r_est * Rotation.from_rotvec([0.3, 0.0, 0.0])).as_quat(scalar_first=True)
+    assert np.allclose(rotation_angle_rad(q_est, -turned), 0.3, atol=1e-12)
