@@ -82,8 +82,7 @@ def _envelope(cfg: TrainerConfig, state: TrainState, data: StepData) -> dict[str
     if net is None or cfg.fallback_ramp is None:
         return {}
     with torch.no_grad():
-        x = net.debias(data.imu).to(net.dtype)
-        windows = net.windows(x)[data.flight[:, None], data.sample_index]
+        windows = net.flight_windows(data.imu)[1][data.flight[:, None], data.sample_index]
     env = fit_envelope(windows.numpy(), cfg.fallback_margin, cfg.fallback_ramp, cfg.fallback_hold_s)
     return {"input_envelope": env.to_json()}
 
