@@ -22,7 +22,6 @@ from typing import NamedTuple
 import torch
 from torch import Tensor, nn
 
-from impc.control.memo import LastCall
 from impc.dynamics.state import GRAVITY_M_S2
 from impc.estimation.start_bias import intercept_weights
 from impc.imperative.config import DenoiserConfig
@@ -68,7 +67,6 @@ class ImuDenoiser(nn.Module):
         self.start_bias_samples = start_bias_samples
         if start_bias_samples:
             _ = intercept_weights(start_bias_samples)  # validates n >= 2
-        self._flight_windows = LastCall(self._compute_flight_windows)
         w, e, d = config.window, config.encoder_width, config.decoder_width
         self.encoder = _mlp([6 * w, e, e, e])
         self.decoder = nn.Sequential(nn.Linear(e, d), nn.GELU(), nn.Linear(d, 6))
@@ -100,14 +98,11 @@ class ImuDenoiser(nn.Module):
         return imu - self.start_bias(imu).unsqueeze(-2)
 
     def flight_windows(self, imu: Tensor) -> tuple[Tensor, Tensor]:
-        """``(debias(imu), windows(debias(imu)))`` of whole flights (..., n, 6), remembered
-        for the last ``imu`` (a training run asks for the same flights every iteration; the
-        windows hold no weight, so they never change)."""
-        return self._flight_windows(imu)
-
-    def _compute_flight_windows(self, imu: Tensor) -> tuple[Tensor, Tensor]:
-        x = self.debias(imu)
-        return x, self.windows(x.to(self.dtype))
+        """``(debias(imu), windows(debias(imu)))`` of whole flights (..., n, 6), no gradient (a
+        training run keeps them for its iterations: :class:`impc.imperative.run_memo.RunMemo`)."""
+        with torch.no_grad():
+            x = self.debias(imu)
+            return x, self.windows(x.to(self.dtype))
 
     def windows(self, imu: Tensor) -> Tensor:
         """Normalised causal windows (..., n, 6W) of raw samples (..., n, 6)."""

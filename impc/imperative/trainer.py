@@ -63,6 +63,7 @@ from impc.imperative.objectives import (
     supervised_loss,
 )
 from impc.imperative.optim import NonFinite, Progress, optimise
+from impc.imperative.run_memo import RunMemo
 from impc.imperative.start_rate import start_states
 from impc.imperative.state import TrainState, initial_vehicle, make_state
 
@@ -80,12 +81,15 @@ def param_errors(params: RigidBodyParams, truth: VehicleParams | None) -> dict[s
     return out
 
 
-def corrected_imu(state: TrainState, data: StepData, batch: StepData | None = None) -> Tensor:
+def corrected_imu(
+    state: TrainState, data: StepData, batch: StepData | None = None, memo: RunMemo | None = None
+) -> Tensor:
     """The flights' IMU (F, n_max, 6), denoised when the variant has a denoiser.
 
     With ``batch``, only the samples of ``batch``'s periods go through the network (the
     others stay raw): for a loss that reads those periods only, the same values at the cost
-    of the batch instead of every logged sample.
+    of the batch instead of every logged sample. ``memo``: the run's, whose whole-flight
+    windows it reads instead of building them again.
     """
     net = state.denoiser
     if net is None:
@@ -97,7 +101,7 @@ def corrected_imu(state: TrainState, data: StepData, batch: StepData | None = No
     flat = torch.unique_consecutive(
         (batch.flight[:, None] * n_max + batch.sample_index).reshape(-1).sort().values
     )
-    x, windows = net.flight_windows(data.imu)  # the same every iteration: computed once
+    x, windows = net.flight_windows(data.imu) if memo is None else memo.flight_windows(net)
     raw = x.reshape(F * n_max, 6)
     fixed = net.correct(raw[flat], windows.reshape(F * n_max, -1)[flat]).imu
     return raw.index_copy(0, flat, fixed).reshape(F, n_max, 6)
@@ -152,12 +156,14 @@ def batch_loss(
     mpc: MPC | None,
     iteration: int | None = None,
     classic_next: Tensor | None = None,
+    memo: RunMemo | None = None,
 ) -> tuple[Tensor, StepData]:
     """The loss of one iteration on a (sub)batch of steps, and the batch.
 
     ``iteration`` (default: ``state.iteration``) switches the ``impc`` consistency term on.
     ``classic_next``: :func:`classic_targets` of ``data`` if already computed (it does not
-    change between iterations).
+    change between iterations). ``memo``: the run's (:class:`RunMemo`), for what is the same
+    at every iteration.
     """
     S = data.n_steps
     idx: Tensor | None = None
@@ -180,7 +186,7 @@ def batch_loss(
     consistency = cfg.consistency_weight > 0 and it >= cfg.consistency_start * cfg.iterations
     decoupled = cfg.variant == "impc" and cfg.impc_coupling == "decoupled"
     periods_only = cfg.supervised_only or (decoupled and not consistency)
-    imu = corrected_imu(state, data, net_batch if periods_only else None)
+    imu = corrected_imu(state, data, net_batch if periods_only else None, memo)
     sup = None
     if cfg.uses_denoiser and batch.truth is not None:
         sup = supervised_loss(net_batch, imu, cfg.loss).mean()
@@ -260,6 +266,7 @@ def train(
     classic = classic_targets(data) if not cfg.supervised_only else None
     start, stop = state.iteration, cfg.iterations if until is None else min(until, cfg.iterations)
     run = state  # narrowed for the closures
+    memo = RunMemo(data)  # the run's, dropped when it returns (not the network's)
 
     def on_row(row: dict[str, float]) -> None:
         run.iteration = int(row["iteration"])
@@ -278,7 +285,7 @@ def train(
         state.optimizer,
         state.scheduler,
         range(start, stop),
-        lambda it: (batch_loss(cfg, run, data, mpc, classic_next=classic)[0], {}),
+        lambda it: (batch_loss(cfg, run, data, mpc, classic_next=classic, memo=memo)[0], {}),
         on_row,
         metrics=lambda: param_errors(run.params, truth),
         stop=NonFinite("loss", "batch", ImpcError, (RuntimeError, ValueError), where),

@@ -12,8 +12,15 @@ from impc.dynamics.vehicle import VehicleParams
 from impc.imperative.config import LossConfig
 from impc.imperative.dataset import StepData, build_steps
 from impc.imperative.objectives import supervised_loss
+from impc.imperative.run_memo import RunMemo
 from impc.imperative.state import make_state
-from impc.imperative.trainer import TrainerConfig, attitude_rmse_rad, corrected_imu, train
+from impc.imperative.trainer import (
+    TrainerConfig,
+    attitude_rmse_rad,
+    batch_loss,
+    corrected_imu,
+    train,
+)
 from impc.sim.config import FlightSpec, SimConfig
 from impc.sim.recording import flight_log
 from impc.sim.scenario import load_scenarios
@@ -74,6 +81,30 @@ def test_batch_denoises_only_its_periods(tilt_flights: StepData) -> None:
     g_part = torch.autograd.grad(supervised_loss(batch, part, LossConfig()).mean(), weights)
     for a, b in zip(g_part, g_full, strict=True):  # float32 sums over other row counts
         assert float((a - b).norm()) <= 1e-4 * float(b.norm()), float((a - b).norm() / b.norm())
+
+
+def test_the_window_memo_belongs_to_the_run_not_the_network(tilt_flights: StepData) -> None:
+    """train() keeps the whole-flight windows for its iterations only: afterwards the network
+    holds its weights and buffers and nothing else; with and without the run's memo a loss
+    and its gradients are the same bytes."""
+    cfg = TrainerConfig(variant="impc", iterations=2, network_steps_per_batch=64)
+    state = train(tilt_flights, cfg)
+    net = state.denoiser
+    assert net is not None
+    held = {k: v for k, v in vars(net).items() if k not in ("_parameters", "_buffers", "_modules")}
+    assert not [k for k, v in held.items() if isinstance(v, torch.Tensor | tuple | RunMemo)]
+    window_bytes = tilt_flights.imu.shape[0] * tilt_flights.imu.shape[1] * 6 * 10 * 4
+    state_bytes = sum(t.numel() * t.element_size() for t in net.state_dict().values())
+    assert state_bytes < window_bytes  # ~22 k weights vs the flights' windows
+    grads = []
+    for memo in (None, RunMemo(tilt_flights)):
+        run = make_state(cfg)
+        run.generator.manual_seed(5)
+        loss, _ = batch_loss(cfg, run, tilt_flights, None, memo=memo)
+        assert run.denoiser is not None
+        grads.append([loss.detach(), *torch.autograd.grad(loss, list(run.denoiser.parameters()))])
+    assert all(torch.equal(a, b) for a, b in zip(*grads, strict=True))
+    assert float(grads[0][-1].abs().max()) > 0  # the supervision reaches the network
 
 
 @pytest.mark.slow
