@@ -32,10 +32,13 @@ from impc.imperative.config import BilevelGradient, LossConfig, Robust
 from impc.imperative.dataset import StepData
 
 
-def residuals(x_meas: Tensor, x_pred: Tensor) -> dict[str, Tensor]:
-    """The per-term residuals (S, 3) between ``x^I_{k+1}`` and the prediction (S, 12)."""
+def residuals(x_meas: Tensor, x_pred: Tensor, R_meas: Tensor | None = None) -> dict[str, Tensor]:
+    """The per-term residuals (S, 3) between ``x^I_{k+1}`` and the prediction (S, 12).
+
+    ``R_meas``: the attitude (S, 3, 3) of ``x_meas`` if already at hand (a fixed target)."""
     # x_meas, x_pred: (S, 12)
-    R_m, R_p = euler_to_matrix(x_meas[..., EULER]), euler_to_matrix(x_pred[..., EULER])
+    R_m = euler_to_matrix(x_meas[..., EULER]) if R_meas is None else R_meas
+    R_p = euler_to_matrix(x_pred[..., EULER])
     return {
         "attitude": rotation_error(R_m, R_p),
         "rate": x_meas[..., OMEGA] - x_pred[..., OMEGA],
@@ -64,10 +67,13 @@ def _norm(e: Tensor) -> Tensor:
     return torch.sqrt((e * e).sum(-1) + 1e-24)
 
 
-def step_loss(x_meas: Tensor, x_pred: Tensor, cfg: LossConfig) -> Tensor:
-    """Per-step upper-level loss ``U_k`` (S,) (module docstring)."""
+def step_loss(
+    x_meas: Tensor, x_pred: Tensor, cfg: LossConfig, R_meas: Tensor | None = None
+) -> Tensor:
+    """Per-step upper-level loss ``U_k`` (S,) (module docstring); ``R_meas`` as in
+    :func:`residuals`."""
     # x_meas, x_pred: (S, 12) -> (S,)
-    res = residuals(x_meas, x_pred)
+    res = residuals(x_meas, x_pred, R_meas)
     w = {
         "attitude": cfg.attitude_weight, "rate": cfg.rate_weight,
         "velocity": cfg.velocity_weight, "position": cfg.position_weight,
@@ -174,15 +180,22 @@ def supervised_loss(
     classic: squared 0.83, Huber 0.85, Cauchy 1.26: Cauchy fits the per-flight bias of the
     quiet steps and ignores the high-rate ones whose discretisation error generalises).
     """
+    return supervised_window_loss(data, data.window(imu), cfg, gravity_m_s2)
+
+
+def supervised_window_loss(
+    data: StepData, win: Tensor, cfg: LossConfig, gravity_m_s2: float = GRAVITY_M_S2
+) -> Tensor:
+    """:func:`supervised_loss` (S,) of the period samples ``win`` (S, n, 6) of ``data``'s steps
+    (``data.window(imu)``, or the network run on those periods alone)."""
     if data.truth is None or data.truth_next is None:
         raise ValueError("supervised_loss needs ground truth")
     assert data.truth_R is not None
     assert data.truth_R_next is not None
-    win = data.window(imu)
     pre = preintegrate(win[..., :3], win[..., 3:], data.dt_imu_s)
     dR_true = data.truth_R.transpose(-1, -2) @ data.truth_R_next
     e_R = rotation_error(pre.delta_R, dR_true)
-    g_w = torch.tensor((0.0, 0.0, -gravity_m_s2), dtype=imu.dtype)
+    g_w = torch.tensor((0.0, 0.0, -gravity_m_s2), dtype=win.dtype)
     dv = (data.truth_R @ pre.delta_v.unsqueeze(-1)).squeeze(-1) + g_w * pre.delta_t[:, None]
     e_v = dv - (data.truth_next[:, VEL] - data.truth[:, VEL])
     rho, delta = cfg.supervised_robust, cfg.huber_delta
@@ -202,4 +215,5 @@ __all__ = [
     "robust",
     "step_loss",
     "supervised_loss",
+    "supervised_window_loss",
 ]

@@ -11,7 +11,8 @@ of −22.7/−24.6/−32.6 % (docs/TRAINING.md). The target ``x^I_{k+1}`` is unc
 is the raw sample at ``t_{k+1}``), and the bi-level lower level still re-solves the MPC from
 what the controller saw (:func:`impc.imperative.objectives.bilevel_prediction`).
 
-The filter is rerun with the current inertia (detached) at every loss evaluation.
+The filter is rerun with the current inertia (detached) at every loss evaluation (the
+torques it reads are the data's, computed once per training run).
 """
 
 from __future__ import annotations
@@ -32,18 +33,20 @@ def start_states(
     imu: Tensor,
     inertia_kgm2: Tensor,
     cfg: StartRateConfig,
+    torque: Tensor | None = None,
 ) -> Tensor:
     """``x_k`` (S, 12) of ``batch`` with ``ω_B`` replaced by the Kalman rate at ``t_k``.
 
     ``data``: every step of the flights (the filter needs every period's torque); ``batch``:
     the steps of ``x_k`` (``data`` or a subset of it); ``imu`` (F, n_max, 6): the samples the
-    filter reads. A flight's first step keeps its rate (no sample before it). ``kind:
-    sample`` returns ``x_k``.
+    filter reads; ``torque``: ``data.sample_torque()`` if already at hand (it is fixed per
+    data set). A flight's first step keeps its rate (no sample before it). ``kind: sample``
+    returns ``x_k``.
     """
     if cfg.kind == "sample":
         return x_k
-    z = filtered_rates(imu[..., :3], data.sample_torque(), inertia_kgm2, cfg.gain(data.dt_imu_s),
-                       data.dt_imu_s)  # fmt: skip
+    tau = data.sample_torque() if torque is None else torque
+    z = filtered_rates(imu[..., :3], tau, inertia_kgm2, cfg.gain(data.dt_imu_s), data.dt_imu_s)
     prev = batch.sample_index[:, 0] - 1
     rate = z[batch.flight, prev.clamp(min=0)]
     out = x_k.detach().clone()

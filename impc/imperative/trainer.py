@@ -61,6 +61,7 @@ from impc.imperative.objectives import (
     replay_prediction,
     step_loss,
     supervised_loss,
+    supervised_window_loss,
 )
 from impc.imperative.optim import NonFinite, Progress, optimise
 from impc.imperative.run_memo import RunMemo
@@ -107,6 +108,24 @@ def corrected_imu(
     return raw.index_copy(0, flat, fixed).reshape(F, n_max, 6)
 
 
+def corrected_windows(
+    state: TrainState, data: StepData, batch: StepData, memo: RunMemo | None = None
+) -> Tensor:
+    """``batch.window(corrected_imu(state, data, batch))`` (S_b, n, 6) without the whole
+    flights: the network runs on the batch's samples in the same (sorted) order, and the
+    windows are gathered from the whole-flight ones row by row, never copied whole."""
+    net = state.denoiser
+    if net is None:
+        return batch.window(data.imu)
+    n_max = data.imu.shape[1]
+    key = batch.flight[:, None] * n_max + batch.sample_index  # (S_b, n)
+    flat, where = torch.unique(key.reshape(-1), sorted=True, return_inverse=True)
+    x, windows = net.flight_windows(data.imu) if memo is None else memo.flight_windows(net)
+    f, i = flat // n_max, flat % n_max
+    fixed = net.correct(x[f, i], windows[f, i]).imu
+    return fixed[where].reshape(*key.shape, 6)
+
+
 def attitude_rmse_rad(data: StepData, imu: Tensor) -> float:
     """RMS attitude error (rad) at the control instants of ``imu`` integrated vs truth."""
     if data.truth_R is None:
@@ -134,12 +153,13 @@ def _prediction(
 
 def _start(
     cfg: TrainerConfig, data: StepData, batch: StepData, x_k: Tensor, imu: Tensor,
-    params: RigidBodyParams,
+    params: RigidBodyParams, memo: RunMemo | None,
 ) -> Tensor:  # fmt: skip
     """``x_k`` with the start rate of ``cfg.start_rate`` under the current (detached) inertia."""
     with torch.no_grad():
         J = params()[1]
-    return start_states(data, batch, x_k, imu, J, cfg.start_rate)
+    torque = None if memo is None else memo.sample_torque()
+    return start_states(data, batch, x_k, imu, J, cfg.start_rate, torque)
 
 
 def classic_targets(data: StepData) -> Tensor:
@@ -173,10 +193,13 @@ def batch_loss(
     else:
         batch = data
 
-    def classic_target() -> Tensor:  # x^I_{k+1} of the raw samples from the logged estimate
+    def classic_target() -> tuple[Tensor, Tensor | None]:  # x^I_{k+1} of the raw samples
+        if memo is not None and classic_next is None:  # and its attitude, both fixed
+            x, R = memo.classic_next()
+            return (x, R) if idx is None else (x[idx], R[idx])
         if classic_next is None:
-            return classic_targets(batch)
-        return classic_next if idx is None else classic_next[idx]
+            return classic_targets(batch), None
+        return (classic_next if idx is None else classic_next[idx]), None
 
     net_batch = batch
     if state.denoiser is not None and 0 < cfg.network_steps_per_batch < batch.n_steps:
@@ -186,10 +209,14 @@ def batch_loss(
     consistency = cfg.consistency_weight > 0 and it >= cfg.consistency_start * cfg.iterations
     decoupled = cfg.variant == "impc" and cfg.impc_coupling == "decoupled"
     periods_only = cfg.supervised_only or (decoupled and not consistency)
-    imu = corrected_imu(state, data, net_batch if periods_only else None, memo)
+    # periods only: the network's samples enter the supervision alone (the parameters'
+    # residual reads the raw ones), so only the batch's windows are corrected
+    imu = data.imu if periods_only else corrected_imu(state, data, None, memo)
     sup = None
     if cfg.uses_denoiser and batch.truth is not None:
-        sup = supervised_loss(net_batch, imu, cfg.loss).mean()
+        win = corrected_windows(state, data, net_batch, memo) if periods_only else None
+        sup = (supervised_loss(net_batch, imu, cfg.loss) if win is None else
+               supervised_window_loss(net_batch, win, cfg.loss)).mean()  # fmt: skip
     if cfg.supervised_only:
         if sup is None:
             raise ImpcError(f"{cfg.variant} is supervised on ground truth; the logs have none")
@@ -197,22 +224,24 @@ def batch_loss(
     if decoupled:
         # parameters: mpc_plus's residual on the classic samples (no network in this path)
         x_c = batch.estimate
-        x_s = _start(cfg, data, batch, x_c, data.imu, state.params)
+        x_s = _start(cfg, data, batch, x_c, data.imu, state.params, memo)
         x_pred_c = _prediction(cfg, x_c, batch, state.params, mpc, x_s)
-        loss = step_loss(classic_target(), x_pred_c, cfg.loss).mean()
+        target_c, R_c = classic_target()
+        loss = step_loss(target_c, x_pred_c, cfg.loss, R_c).mean()
         if consistency:
             x_k = imu_states(batch, imu)
             with torch.no_grad():
-                x_s = _start(cfg, data, batch, x_k, imu, state.params)
+                x_s = _start(cfg, data, batch, x_k, imu, state.params, memo)
                 x_pred = replay_prediction(x_s, batch.control, state.params, batch.dt_ctrl_s)
             cons = step_loss(imu_next(batch, x_k, imu), x_pred, cfg.loss).mean()
             loss = loss + cfg.consistency_weight * cons
     else:
         x_k = batch.estimate if state.denoiser is None else imu_states(batch, imu)
-        x_s = _start(cfg, data, batch, x_k, imu.detach(), state.params)
+        x_s = _start(cfg, data, batch, x_k, imu.detach(), state.params, memo)
         x_pred = _prediction(cfg, x_k, batch, state.params, mpc, x_s)
-        target = classic_target() if state.denoiser is None else imu_next(batch, x_k, imu)
-        loss = step_loss(target, x_pred, cfg.loss).mean()
+        target, R_target = (classic_target() if state.denoiser is None else
+                            (imu_next(batch, x_k, imu), None))  # fmt: skip
+        loss = step_loss(target, x_pred, cfg.loss, R_target).mean()
     if sup is not None and cfg.supervised_weight > 0:
         loss = loss + cfg.supervised_weight * sup
     return loss, batch
@@ -263,7 +292,6 @@ def train(
     if cfg.objective == "bilevel" and not cfg.supervised_only:
         mpc = MPC(nominal or VehicleParams(), MPCConfig(
             horizon=cfg.mpc_horizon, dt_s=data.dt_ctrl_s, warm_start=False))  # fmt: skip
-    classic = classic_targets(data) if not cfg.supervised_only else None
     start, stop = state.iteration, cfg.iterations if until is None else min(until, cfg.iterations)
     run = state  # narrowed for the closures
     memo = RunMemo(data)  # the run's, dropped when it returns (not the network's)
@@ -285,7 +313,7 @@ def train(
         state.optimizer,
         state.scheduler,
         range(start, stop),
-        lambda it: (batch_loss(cfg, run, data, mpc, classic_next=classic, memo=memo)[0], {}),
+        lambda it: (batch_loss(cfg, run, data, mpc, memo=memo)[0], {}),
         on_row,
         metrics=lambda: param_errors(run.params, truth),
         stop=NonFinite("loss", "batch", ImpcError, (RuntimeError, ValueError), where),
@@ -303,6 +331,7 @@ __all__ = [
     "batch_loss",
     "classic_targets",
     "corrected_imu",
+    "corrected_windows",
     "initial_vehicle",
     "load_checkpoint",
     "make_state",
