@@ -61,7 +61,6 @@ from impc.imperative.objectives import (
     replay_prediction,
     step_loss,
     supervised_loss,
-    supervised_window_loss,
 )
 from impc.imperative.optim import NonFinite, Progress, optimise
 from impc.imperative.run_memo import RunMemo
@@ -106,24 +105,6 @@ def corrected_imu(
     raw = x.reshape(F * n_max, 6)
     fixed = net.correct(raw[flat], windows.reshape(F * n_max, -1)[flat]).imu
     return raw.index_copy(0, flat, fixed).reshape(F, n_max, 6)
-
-
-def corrected_windows(
-    state: TrainState, data: StepData, batch: StepData, memo: RunMemo | None = None
-) -> Tensor:
-    """``batch.window(corrected_imu(state, data, batch))`` (S_b, n, 6) without the whole
-    flights: the network runs on the batch's samples in the same (sorted) order, and the
-    windows are gathered from the whole-flight ones row by row, never copied whole."""
-    net = state.denoiser
-    if net is None:
-        return batch.window(data.imu)
-    n_max = data.imu.shape[1]
-    key = batch.flight[:, None] * n_max + batch.sample_index  # (S_b, n)
-    flat, where = torch.unique(key.reshape(-1), sorted=True, return_inverse=True)
-    x, windows = net.flight_windows(data.imu) if memo is None else memo.flight_windows(net)
-    f, i = flat // n_max, flat % n_max
-    fixed = net.correct(x[f, i], windows[f, i]).imu
-    return fixed[where].reshape(*key.shape, 6)
 
 
 def attitude_rmse_rad(data: StepData, imu: Tensor) -> float:
@@ -210,13 +191,11 @@ def batch_loss(
     decoupled = cfg.variant == "impc" and cfg.impc_coupling == "decoupled"
     periods_only = cfg.supervised_only or (decoupled and not consistency)
     # periods only: the network's samples enter the supervision alone (the parameters'
-    # residual reads the raw ones), so only the batch's windows are corrected
-    imu = data.imu if periods_only else corrected_imu(state, data, None, memo)
+    # residual reads the raw ones), so only the batch's periods are corrected
+    imu = corrected_imu(state, data, net_batch if periods_only else None, memo)
     sup = None
     if cfg.uses_denoiser and batch.truth is not None:
-        win = corrected_windows(state, data, net_batch, memo) if periods_only else None
-        sup = (supervised_loss(net_batch, imu, cfg.loss) if win is None else
-               supervised_window_loss(net_batch, win, cfg.loss)).mean()  # fmt: skip
+        sup = supervised_loss(net_batch, imu, cfg.loss).mean()
     if cfg.supervised_only:
         if sup is None:
             raise ImpcError(f"{cfg.variant} is supervised on ground truth; the logs have none")
@@ -331,7 +310,6 @@ __all__ = [
     "batch_loss",
     "classic_targets",
     "corrected_imu",
-    "corrected_windows",
     "initial_vehicle",
     "load_checkpoint",
     "make_state",
