@@ -199,8 +199,14 @@ def train(
     set_: Annotated[list[str] | None, SET_OPT] = None,
     rounds: Annotated[bool, typer.Option("--rounds", hidden=True)] = False,
     data: Annotated[Path | None, typer.Option(help="twin: an ingested flight folder")] = None,
+    joint: Annotated[
+        bool, typer.Option("--joint", help="impc: train jointly, not from mpc_plus + imu_plus")
+    ] = False,
 ) -> None:
     """Learn a bi-level variant from the logged flights; writes paths.models_dir/<variant>/.
+
+    impc: assembled from the trained mpc_plus and imu_plus where its objective is separable
+    and they match its config and data (the same bytes as a joint run), else trained.
 
     twin: --data datasets/real/NAME, section train_twin; writes paths.models_dir/twin/NAME/."""
     if rounds:
@@ -223,7 +229,8 @@ def train(
     with _progress() as bar:
         task = bar.add_task(f"train {variant}", total=cfg.trainer.iterations)
         tick = _train_tick(bar, task, lambda _, r, e: f"train {variant} loss {r['loss']:.4g} {e}")
-        out = stage.run(cfg, paths, tick)
+        say = lambda m: bar.console.print(m, soft_wrap=True, highlight=False)  # noqa: E731
+        out = stage.run(cfg, paths, tick, reuse=not joint, log=say)
     typer.echo(f"wrote {out}")
 
 

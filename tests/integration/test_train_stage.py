@@ -99,3 +99,40 @@ def test_bad_inputs_are_one_line_errors(root: Path, tmp_path: Path) -> None:
     code, out = _run(root, "--set", "trainer.lr_params=1e30")
     assert code == 1
     assert "non-finite loss" in out, out
+
+
+ALL_OUTPUTS = ("weights.safetensors", "learned_params.json", "config.json", "curves.csv",
+               "curves.png", "checkpoint.pt")  # fmt: skip
+
+
+def _bytes(root: Path, variant: str) -> dict[str, bytes]:
+    return {n: (root / "models" / variant / n).read_bytes() for n in ALL_OUTPUTS}
+
+
+def test_impc_assembled_from_its_halves_is_the_joint_run_to_the_byte(root: Path) -> None:
+    for half in ("mpc_plus", "imu_plus"):
+        assert _run(root, "--variant", half)[0] == 0
+    code, out = _run(root, "--variant", "impc")
+    assert code == 0, out
+    assert "assembled from mpc_plus and imu_plus" in out
+    assembled = _bytes(root, "impc")
+    code, out = _run(root, "--variant", "impc", "--joint")
+    assert code == 0, out
+    assert "assembled" not in out
+    assert _bytes(root, "impc") == assembled  # every file, the checkpoint's pickle included
+
+
+def test_impc_trains_jointly_where_its_halves_do_not_match(root: Path) -> None:
+    assert _run(root, "--variant", "impc", "--joint")[0] == 0
+    joint = _bytes(root, "impc")
+    assert _run(root, "--variant", "mpc_plus")[0] == 0
+    assert _run(root, "--variant", "imu_plus", "--set", "trainer.lr_network=0.01")[0] == 0
+    code, out = _run(root, "--variant", "impc")  # imu_plus now has another config
+    assert code == 0, out
+    assert "trained jointly (imu_plus in" in out
+    assert "another config or data" in out
+    assert _bytes(root, "impc") == joint
+    code, out = _run(root, "--variant", "impc", "--set", "trainer.consistency_weight=0.1")
+    assert code == 0, out
+    assert "trained jointly (consistency_weight > 0" in out
+    assert _bytes(root, "impc")["weights.safetensors"] != joint["weights.safetensors"]
