@@ -71,7 +71,7 @@ stages:
       - ${paths.real_dir}
 
   train:
-    foreach: [imu_plus, imu_plus_start, mpc_plus, impc]
+    foreach: [imu_plus, imu_plus_start, mpc_plus]
     do:
       cmd: impc-pipeline train --variant ${item} --params pipeline/params.yaml
       deps:
@@ -105,6 +105,43 @@ stages:
             - paths.models_dir
       outs:
         - ${paths.models_dir}/${item}
+
+  train_impc:
+    cmd: impc-pipeline train --variant impc --params pipeline/params.yaml
+    deps:
+      # its default objective is separable: assembled from these two (impc/imperative/compose.py)
+      - ${paths.models_dir}/mpc_plus
+      - ${paths.models_dir}/imu_plus
+      - ${paths.sim_dir}
+      - impc/imperative
+      - impc/estimation
+      - impc/dynamics
+      - impc/control
+      - impc/io
+      - impc/report
+      - impc/stages/train.py
+      - impc/stages/sections.py
+      - impc/baselines/config.py
+      - impc/errors.py
+      - impc/arrays.py
+      - impc/evaluation/names.py
+      - impc/ingest/sources.py
+      - impc/reallog/config.py
+      - impc/scale/config.py
+      - impc/sensors
+      - impc/sim/config.py
+      - impc/sim/scenario.py
+      - impc/sim/wind.py
+      - impc/config.py
+      - impc/__init__.py
+      - impc/runtime.py
+    params:
+      - pipeline/params.yaml:
+          - train
+          - paths.sim_dir
+          - paths.models_dir
+    outs:
+      - ${paths.models_dir}/impc
 
   train_rounds:
     cmd: impc-pipeline train-rounds --params pipeline/params.yaml

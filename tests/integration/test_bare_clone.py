@@ -61,9 +61,10 @@ def first_repro(clone: Path) -> str:
 
 def test_readme_main_command_runs_on_a_bare_clone(clone: Path, first_repro: str) -> None:
     out = first_repro
-    for stage in ("generate", "ingest", "train@impc", "train_real", "train_ppo", "eval",
+    for stage in ("generate", "ingest", "train_impc", "train_real", "train_ppo", "eval",
                   "eval_rotorpy", "report_rotorpy"):  # fmt: skip
         assert f"Running stage '{stage}'" in out, stage
+    assert "impc: assembled from mpc_plus and imu_plus" in out  # its halves were reused
     report = clone / "datasets" / "reports" / "report.md"
     assert report.is_file()
     assert "Table 1" in report.read_text(encoding="utf-8")
@@ -130,7 +131,7 @@ def test_one_param_reruns_only_its_dependents(clone: Path, first_repro: str) -> 
     out = _run(["dvc", "repro"], clone)
     assert "Running stage 'eval'" in out
     assert "Running stage 'generate'" not in out
-    assert "Running stage 'train@impc'" not in out
+    assert "Running stage 'train_impc'" not in out
     data["generate"]["seed"] += 1  # a generate param: generate changes (and, once rerun,
     params.write_text(yaml.safe_dump(data, sort_keys=False))  # its data changes train's deps)
     status = _run(["dvc", "status"], clone)
