@@ -47,8 +47,10 @@ Params = tuple[F64, F64, F64]  # (scalars, alphas, qp_steps)
 Out = tuple[F64, F64, I8, F64, npt.NDArray[np.bool_], npt.NDArray[np.int64]]
 # (x, v, side, cost, converged, iterations)
 # Smallest batch solved on several threads: below it, waking the threads (tens of µs,
-# far more on a loaded machine) costs more than the solve (~0.25 ms per problem).
-PARALLEL_MIN_BATCH = 8
+# far more on a loaded machine) costs more than they save. Warm closed-loop calls on 2 idle
+# cores (2026-12-21): B = 2 serial 0.92 ms vs threaded 0.85; B = 4 1.62 vs 1.12-1.32 (the
+# on-policy rounds fly 4); B = 8 3.58 vs 1.94-2.20.
+PARALLEL_MIN_BATCH = 4
 
 
 @njit(cache=True, error_model="numpy")
