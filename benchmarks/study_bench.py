@@ -4,7 +4,9 @@ Run: ``python benchmarks/study_bench.py [--params pipeline/params.yaml] [--force
 Clones the committed tree into a temporary folder with nothing beside it (no ``shared/``),
 copies the chosen params file over ``pipeline/params.yaml`` there, runs ``dvc repro`` and
 stamps each ``Running stage`` line as it arrives: a stage's time is from its line to the
-next one (or to the end), DVC's own hashing included. Prints a markdown table;
+next one (or to the end), DVC's own hashing included. Prints a markdown table, headed by
+the share of CPU time the hypervisor stole for other guests meanwhile (a VM's ``st``: the
+figures of a run with much of it are not comparable with another's);
 ``--keep DIR`` keeps the whole clone (its ``dvc.lock`` holds the output hashes);
 ``--stages A B`` runs only those stages and what they depend on.
 """
@@ -32,6 +34,21 @@ def _fmt(seconds: float) -> str:
     return f"{m} min {s:02d} s" if m else f"{s} s"
 
 
+def _cpu_times() -> tuple[int, int]:
+    """(steal, total) jiffies of all CPUs from /proc/stat (0, 0 where it is absent)."""
+    try:
+        fields = [int(v) for v in Path("/proc/stat").read_text().split("\n")[0].split()[1:]]
+    except (OSError, ValueError):
+        return 0, 0
+    return (fields[7] if len(fields) > 7 else 0), sum(fields[:8])
+
+
+def _steal(start: tuple[int, int], stop: tuple[int, int]) -> str:
+    """The share of CPU time the hypervisor gave to other guests in between (``st`` of top)."""
+    total = stop[1] - start[1]
+    return f"{100.0 * (stop[0] - start[0]) / total:.0f} %" if total > 0 else "n/a"
+
+
 def main() -> None:
     """Clone, run the study, print the per-stage table."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -48,6 +65,7 @@ def main() -> None:
     cmd = ["dvc", "repro", *(["-f"] if args.force else []), *args.stages]
     load0 = os.getloadavg()
     marks: list[tuple[str, float]] = []
+    cpu0 = _cpu_times()
     t0 = time.perf_counter()
     with subprocess.Popen(cmd, cwd=repo, env=env, stdout=subprocess.PIPE,
                           stderr=subprocess.STDOUT, text=True) as proc:  # fmt: skip
@@ -63,7 +81,8 @@ def main() -> None:
     print(
         f"# study_bench {datetime.datetime.now(datetime.UTC):%Y-%m-%d %H:%M} UTC, "
         f"{platform.machine()} {os.cpu_count()} cpus, load before {load0[0]:.2f}, "
-        f"after {os.getloadavg()[0]:.2f}; params {args.params}; {' '.join(cmd)} on a bare clone"
+        f"after {os.getloadavg()[0]:.2f}, CPU steal {_steal(cpu0, _cpu_times())}; "
+        f"params {args.params}; {' '.join(cmd)} on a bare clone"
     )
     print("| stage | wall |")
     print("|---|---|")
