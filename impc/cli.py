@@ -157,10 +157,7 @@ def generate(
     Console().print(table)
 
 
-MOVED_VARIANTS = {
-    "ppo": "train-ppo",
-    "effectiveness": "train-real",
-}  # train --variant V: own command
+MOVED_VARIANTS = {"ppo": "train-ppo", "effectiveness": "train-real"}  # now own commands
 
 
 def moved(flag: str, command: str) -> ConfigError:
@@ -182,8 +179,7 @@ def _fly_tick(bar: Any, task: Any, label: str) -> Callable[[str, int, int], None
     """Progress callback of an evaluation: the variant or airframe flying, shards done."""
 
     def tick(name: str, done: int, total: int) -> None:
-        bar.update(task, description=f"{label} {name} (control steps)", completed=done,
-                   total=total)  # fmt: skip
+        bar.update(task, description=f"{label} {name} (control steps)", completed=done, total=total)
 
     return tick
 
@@ -205,9 +201,7 @@ def train(
 ) -> None:
     """Learn a bi-level variant from the logged flights; writes paths.models_dir/<variant>/.
 
-    impc: assembled from the trained mpc_plus and imu_plus where its objective is separable
-    and they match its config and data (the same bytes as a joint run), else trained.
-
+    impc: assembled from the trained mpc_plus + imu_plus where they match (same bytes).
     twin: --data datasets/real/NAME, section train_twin; writes paths.models_dir/twin/NAME/."""
     if rounds:
         raise moved("train --rounds", "train-rounds")
@@ -229,8 +223,7 @@ def train(
     with _progress() as bar:
         task = bar.add_task(f"train {variant}", total=cfg.trainer.iterations)
         tick = _train_tick(bar, task, lambda _, r, e: f"train {variant} loss {r['loss']:.4g} {e}")
-        say = lambda m: bar.console.print(m, soft_wrap=True, highlight=False)  # noqa: E731
-        out = stage.run(cfg, paths, tick, reuse=not joint, log=say)
+        out = stage.run(cfg, paths, tick, reuse=not joint, log=typer.echo)
     typer.echo(f"wrote {out}")
 
 

@@ -26,6 +26,7 @@ from impc.ingest.ros import read_ros
 from impc.ingest.sources import QualityConfig, SourceConfig
 from impc.ingest.ulog import read_ulog
 from impc.io import schema
+from impc.io.columns import SeriesError, check_times
 from impc.io.flight import FlightLog
 
 _TOPIC_OF = {s.field: s.topic for s in schema.TOPICS}
@@ -168,7 +169,8 @@ def build_flight(
         The flight, ready for :func:`impc.io.writer.write_flight`.
 
     Raises:
-        LogError: Nothing left after segment selection, or no IMU sample in the segment.
+        LogError: Nothing left after segment selection, no IMU sample in the segment, or
+            times a flight cannot hold (beyond the stamp range, duplicated after repair).
     """
     lo, hi, seg_info = _segment(src, rec, path)
     t0 = int(rec.series["imu"].t_ns.min())
@@ -184,6 +186,10 @@ def build_flight(
         raw_t = s.t_ns[inside]
         reports[_TOPIC_OF[fld]] = assess(raw_t, t0, quality)
         series[fld] = _cut(s, inside[repair_order(raw_t)])
+        try:  # the writer's own check, here so that the error names the source, not the output
+            check_times(series[fld].t_ns)
+        except SeriesError as err:
+            raise LogError(f"topic {_TOPIC_OF[fld]}: {err}", path) from None
     if rec.damage:
         reports["source_damage"] = _damage_report(rec.damage, t0, rec.damage_kept)
     present = [_TOPIC_OF[f] for f in SERIES_FIELDS if f in series]

@@ -118,6 +118,24 @@ def test_corrupted_bag_fails_cleanly(
     corrupt_ingest(bag, "ros1", data, tmp_path)
 
 
+def test_a_stamp_beyond_the_range_names_the_bag_not_the_output(
+    make_bag: BagFactory, tmp_path: Path
+) -> None:
+    """Found by the fuzz test above (CI, 2026-12-21): byte 7688 set to 128 turns one IMU
+    header stamp into ~2**31 s; the error named the output folder the writer refused."""
+    from impc.errors import LogError
+    from impc.stages.ingest import ingest_file
+
+    raw = bytearray(make_bag("ros1").read_bytes())
+    raw[7688] = 128
+    bad = tmp_path / "bad.bag"
+    bad.write_bytes(bytes(raw))
+    with pytest.raises(LogError) as err:
+        ingest_file(bad, "ros1", tmp_path / "out")
+    assert str(err.value).startswith(f"{bad}: topic /imu: t_ns outside [0, 2**31 s)")
+    assert not (tmp_path / "out").exists()
+
+
 def test_inspect_bad_file(tmp_path: Path) -> None:
     junk = tmp_path / "junk.bin"
     junk.write_bytes(b"hello world, not a log")
