@@ -12,15 +12,13 @@ adds its two terms.
 
 Measured on the default study: the joint run's ``weights.safetensors`` equals mpc_plus's
 tensors and imu_plus's network bit for bit, and :func:`assemble` writes the joint run's
-outputs to the byte (``tests/unit/imperative/test_compose.py``). The stage uses it when both
+outputs to the byte (``tests/integration/test_train_stage.py``). The stage uses it when both
 halves were trained on the same data with the same config (their checkpoints carry
 :func:`~impc.imperative.checkpoint.run_key`), and trains jointly otherwise.
 """
 
 from __future__ import annotations
 
-import json
-import pickle  # only for its exception type: nothing here unpickles objects
 import sys
 from pathlib import Path
 from typing import Any
@@ -28,6 +26,8 @@ from typing import Any
 import torch
 
 from impc.dynamics.vehicle import VehicleParams
+from impc.errors import ImpcError
+from impc.imperative.checkpoint import StaleCheckpointError, load_checkpoint
 from impc.imperative.config import TrainerConfig
 from impc.imperative.state import TrainState, make_state
 
@@ -56,14 +56,22 @@ def half_config(cfg: TrainerConfig, variant: str) -> TrainerConfig:
     return TrainerConfig.model_validate({**cfg.model_dump(), "variant": variant})
 
 
-def _load(path: Path) -> dict[str, Any] | None:
-    if not path.is_file():
-        return None
+def _half(
+    cfg: TrainerConfig, name: str, folder: Path, key: str, nominal: VehicleParams | None
+) -> tuple[TrainState | None, str]:
+    """The half ``name``'s final state from ``folder``'s checkpoint, or why it cannot serve."""
+    state = make_state(half_config(cfg, name), nominal)
     try:
-        blob = torch.load(path, weights_only=True, map_location="cpu")
-    except (OSError, RuntimeError, EOFError, ValueError, pickle.UnpicklingError):
-        return None  # an unreadable half is trained afresh, never trusted
-    return blob if isinstance(blob, dict) else None
+        if not (folder / CHECKPOINT).is_file():
+            raise ImpcError("missing", folder)
+        load_checkpoint(state, folder / CHECKPOINT, key=key)
+    except StaleCheckpointError:
+        return None, f"{name} in {folder} was trained with another config or data"
+    except ImpcError:  # missing or damaged: trained afresh, never trusted
+        return None, f"no readable {name} checkpoint in {folder}"
+    if state.iteration != cfg.iterations:
+        return None, f"{name} in {folder} is unfinished"
+    return state, ""
 
 
 def _interned(d: dict[str, Any]) -> dict[str, Any]:
@@ -124,38 +132,32 @@ def assemble(
     """
     if (why := not_separable(cfg)) is not None:
         return None, why
-    blobs: dict[str, dict[str, Any]] = {}
+    loaded: dict[str, TrainState] = {}
     for name in HALVES:
-        blob = _load(halves[name] / CHECKPOINT)
-        if blob is None:
-            return None, f"no readable {name} checkpoint in {halves[name]}"
-        if blob.get("key") != keys[name]:
-            return None, f"{name} in {halves[name]} was trained with another config or data"
-        if int(blob["iteration"]) != cfg.iterations:
-            return None, f"{name} in {halves[name]} is unfinished"
-        blobs[name] = blob
-    mpc, imu = blobs["mpc_plus"], blobs["imu_plus"]
-    sched = _scheduler(mpc["scheduler"], imu["scheduler"])
-    rows_m, rows_i = _rows(mpc["curves"]), _rows(imu["curves"])
-    if sched is None or [r["iteration"] for r in rows_m] != [r["iteration"] for r in rows_i]:
+        half, why = _half(cfg, name, halves[name], keys[name], nominal)
+        if half is None:
+            return None, why
+        loaded[name] = half
+    mpc, imu = loaded["mpc_plus"], loaded["imu_plus"]
+    assert imu.denoiser is not None  # imu_plus has one
+    sched = _scheduler(mpc.scheduler.state_dict(), imu.scheduler.state_dict())
+    if sched is None:
         return None, "the halves' schedules differ"
     state = make_state(cfg, nominal)
     assert state.denoiser is not None  # impc has one
-    state.params.load_state_dict(mpc["params"])
-    state.denoiser.load_state_dict(imu["denoiser"])
-    state.optimizer.load_state_dict(_optimizer(mpc["optimizer"], imu["optimizer"]))
+    state.params.load_state_dict(mpc.params.state_dict())
+    state.denoiser.load_state_dict(imu.denoiser.state_dict())
+    state.optimizer.load_state_dict(
+        _optimizer(mpc.optimizer.state_dict(), imu.optimizer.state_dict())
+    )
     _share_defaults(state.optimizer)
     state.scheduler.load_state_dict(sched)
-    state.generator.set_state(imu["generator"])  # only the network's subsets draw from it
+    state.generator.set_state(imu.generator.get_state())  # only the network's subsets draw
     state.iteration = cfg.iterations
     # the joint run's row: loss = U + supervised_weight * supervision, then θ's metrics
     state.curves = [{**m, "loss": m["loss"] + cfg.supervised_weight * i["loss"]}
-                    for m, i in zip(rows_m, rows_i, strict=True)]  # fmt: skip
+                    for m, i in zip(mpc.curves, imu.curves, strict=True)]  # fmt: skip
     return state, ""
-
-
-def _rows(curves: Any) -> list[dict[str, float]]:
-    return list(json.loads(curves) if isinstance(curves, str) else curves)
 
 
 __all__ = ["CHECKPOINT", "HALVES", "assemble", "half_config", "not_separable"]

@@ -30,7 +30,7 @@ from pathlib import Path
 from safetensors.torch import save_file
 
 from impc.imperative.checkpoint import run_key
-from impc.imperative.compose import HALVES, assemble, half_config
+from impc.imperative.compose import CHECKPOINT, HALVES, assemble, half_config
 from impc.imperative.dataset import StepData, load_steps
 from impc.imperative.outputs import summary, tensors, write_curves
 from impc.imperative.state import TrainState
@@ -102,7 +102,7 @@ def run(
         snap = json.dumps(cfg.model_dump(mode="json"), indent=2, sort_keys=True) + "\n"
         (out / "config.json").write_text(snap, encoding="utf-8")
         write_curves(state, out, f"train {tc.variant} ({tc.objective})")
-        save_checkpoint(state, out / "checkpoint.pt", key=run_key(tc, data))
+        save_checkpoint(state, out / CHECKPOINT, key=run_key(tc, data))
     if ckpt.exists():
         ckpt.unlink()
     shutil.rmtree(ckpt.parent, ignore_errors=True) if not any(ckpt.parent.glob("*")) else None
