@@ -1,11 +1,13 @@
 """The ``executor`` settings: where the flights of a stage are flown.
 
-``kind: local`` (the default) flies every shard in this process, in order, without
-importing Ray. ``kind: ray`` submits each shard as a Ray task: ``address: auto`` joins the
-cluster started on this machine by ``ray start``, ``host:port`` its GCS address,
-``ray://host:port`` a Ray Client server, and ``address: null`` starts an embedded Ray on
-this machine for the run. The executor never changes what is flown: outputs are the same
-bytes under every setting.
+``kind: local`` (the default when the section is absent) flies every shard in this
+process, in order, without importing Ray. ``kind: processes`` flies ``workers`` shards at
+once on spawned processes of this machine (:mod:`impc.scale.processes`; the pipeline's
+``params.yaml`` names it). ``kind: ray`` submits each shard as a Ray task: ``address:
+auto`` joins the cluster started on this machine by ``ray start``, ``host:port`` its GCS
+address, ``ray://host:port`` a Ray Client server, and ``address: null`` starts an embedded
+Ray on this machine for the run. The executor never changes what is flown: outputs are the
+same bytes under every setting.
 """
 
 from __future__ import annotations
@@ -23,7 +25,10 @@ _ADDRESS = re.compile(r"^(auto|(ray://)?[A-Za-z0-9_.\-]+:[0-9]{1,5})$")
 class ExecutorConfig(StrictConfig):
     """Top-level section ``executor`` of ``params.yaml``."""
 
-    kind: Literal["local", "ray"] = Field("local", description="local (this process) | ray")
+    kind: Literal["local", "processes", "ray"] = Field(
+        "local", description="local (this process) | processes (workers on this machine) | ray"
+    )
+    workers: int = Field(2, ge=1, description="processes only: worker processes")
     address: str | None = Field(
         "auto",
         description="ray only: auto | host:port (GCS) | ray://host:port (Ray Client) | "
@@ -40,7 +45,7 @@ class ExecutorConfig(StrictConfig):
         3, ge=0, description="ray only: reruns of a shard whose worker process died"
     )
     max_pending: int = Field(
-        64, ge=1, description="ray only: shards submitted ahead of the results collected"
+        64, ge=1, description="ray, processes: shards submitted ahead of the results collected"
     )
 
     @field_validator("address")

@@ -4,7 +4,8 @@ A job is one shard's inputs (picklable); ``fn`` a module-level function of one j
 Ray worker imports it from the same code). :class:`LocalExecutor` calls ``fn`` on each job
 in this process, in order: the stages' default path, with nothing imported from Ray.
 :func:`open_executor` builds the executor an :class:`~impc.scale.config.ExecutorConfig`
-names; the Ray one lives in :mod:`impc.scale.ray_executor`, imported only when asked for.
+names; the process pool lives in :mod:`impc.scale.processes` and the Ray one in
+:mod:`impc.scale.ray_executor`, each imported only when asked for.
 """
 
 from __future__ import annotations
@@ -60,6 +61,10 @@ def open_executor(cfg: ExecutorConfig | None = None) -> Iterator[Executor]:
     ex: Executor
     if cfg.kind == "local":
         ex = LocalExecutor()
+    elif cfg.kind == "processes":
+        from impc.scale.processes import ProcessExecutor
+
+        ex = ProcessExecutor(cfg.workers, cfg.max_pending)
     else:
         from impc.scale.ray_executor import RayExecutor
 

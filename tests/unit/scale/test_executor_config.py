@@ -38,7 +38,8 @@ def test_absent_section_is_local_and_a_ray_section_is_read(tmp_path: Path) -> No
         ({"kind": "dask"}, "executor.kind"),
         ({"address": "head"}, "executor.address"),
         ({"num_cpus": 0}, "executor.num_cpus"),
-        ({"workers": 3}, "unknown config key 'executor.workers'"),
+        ({"nodes": 3}, "unknown config key 'executor.nodes'"),
+        ({"kind": "processes", "workers": 0}, "executor.workers"),
     ],
 )
 def test_bad_executor_is_a_one_line_config_error(
