@@ -291,7 +291,6 @@ stages:
       params:
         - pipeline/params.yaml:
             - eval_twin
-            - executor
             - paths.models_dir
             - paths.real_dir
             - paths.twin_dir

@@ -13,14 +13,15 @@ paths:
   rotorpy_dir: datasets/rotorpy   # eval_rotorpy: runs/ (RotorPy flights); report_rotorpy: report/ (beside ours)
   twin_dir: datasets/twin         # eval_twin: the controllers flown on each identified twin (NAME/)
 
-executor:                 # where generate, eval, eval_rotorpy and train_rounds fly (docs/SCALE.md);
-  kind: local             # never changes the outputs. local: this process, no Ray | ray: each shard a Ray task
+executor:                 # where generate, eval, eval_rotorpy, eval_twin and train_rounds fly (docs/SCALE.md);
+  kind: processes         # never changes the outputs. local: this process, no Ray | processes: shards on
+  workers: 2              #   `workers` spawned processes of this machine | ray: each shard a Ray task
   address: auto           # ray: auto (the `ray start` cluster here) | host:port | ray://host:port | null (embedded)
   num_cpus: 1             # ray: CPUs reserved per shard task
   embedded_cpus: null     # ray, address null: CPUs of the embedded Ray (null: all)
   connect_timeout_s: 30   # ray: an unreachable head is an error after this, s
   max_retries: 3          # ray: reruns of a shard whose worker process died
-  max_pending: 64         # ray: shards submitted ahead of the results collected
+  max_pending: 64         # ray, processes: shards submitted ahead of the results collected
 
 ingest:
   only: []            # source names; empty: every source in sources.yaml
