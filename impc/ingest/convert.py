@@ -26,7 +26,7 @@ from impc.ingest.ros import read_ros
 from impc.ingest.sources import QualityConfig, SourceConfig
 from impc.ingest.ulog import read_ulog
 from impc.io import schema
-from impc.io.columns import SeriesError, check_times
+from impc.io.columns import MAX_T_NS
 from impc.io.flight import FlightLog
 
 _TOPIC_OF = {s.field: s.topic for s in schema.TOPICS}
@@ -169,8 +169,9 @@ def build_flight(
         The flight, ready for :func:`impc.io.writer.write_flight`.
 
     Raises:
-        LogError: Nothing left after segment selection, no IMU sample in the segment, or
-            times a flight cannot hold (beyond the stamp range, duplicated after repair).
+        LogError: Nothing left after segment selection, no IMU sample in the segment, no IMU
+            stamp within the stamp range, or (``strict``) any stamp beyond it; otherwise
+            those samples are dropped and counted in the topic's report.
     """
     lo, hi, seg_info = _segment(src, rec, path)
     t0 = int(rec.series["imu"].t_ns.min())
@@ -184,12 +185,20 @@ def build_flight(
         if len(inside) == 0:
             continue
         raw_t = s.t_ns[inside]
+        held = (raw_t >= 0) & (raw_t <= MAX_T_NS)  # a time a flight can hold (int32 seconds)
+        n_out = int((~held).sum())
+        if n_out and src.strict:
+            raise LogError(f"topic {_TOPIC_OF[fld]}: {n_out} stamps outside [0, 2**31 s) "
+                           "(strict: true)", path)  # fmt: skip
+        inside, raw_t = inside[held], raw_t[held]
+        if len(inside) == 0 and fld == "imu":
+            raise LogError(f"topic {_TOPIC_OF[fld]}: every stamp outside [0, 2**31 s)", path)
         reports[_TOPIC_OF[fld]] = assess(raw_t, t0, quality)
+        if n_out:  # a damaged stamp (a flipped byte): the message is dropped, and said so
+            reports[_TOPIC_OF[fld]]["stamps_out_of_range_dropped"] = n_out
+        if len(inside) == 0:
+            continue
         series[fld] = _cut(s, inside[repair_order(raw_t)])
-        try:  # the writer's own check, here so that the error names the source, not the output
-            check_times(series[fld].t_ns)
-        except SeriesError as err:
-            raise LogError(f"topic {_TOPIC_OF[fld]}: {err}", path) from None
     if rec.damage:
         reports["source_damage"] = _damage_report(rec.damage, t0, rec.damage_kept)
     present = [_TOPIC_OF[f] for f in SERIES_FIELDS if f in series]

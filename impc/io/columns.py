@@ -35,7 +35,7 @@ SERIES_TYPES: Mapping[MsgKind, type[Series]] = {
     MsgKind.WRENCH: WrenchSeries,
     MsgKind.POSE: PoseSeries,
 }
-_MAX_T_NS = (2**31 - 1) * 1_000_000_000  # header.stamp.sec is int32
+MAX_T_NS = (2**31 - 1) * 1_000_000_000  # header.stamp.sec is int32: the latest time held
 
 
 class SeriesError(ValueError):
@@ -59,7 +59,7 @@ def check_times(t_ns: npt.NDArray[np.generic]) -> I64:
     if t.ndim != 1 or not np.issubdtype(t.dtype, np.integer):
         raise SeriesError(f"t_ns must be 1-D integers, got shape {t.shape} dtype {t.dtype}")
     t = t.astype(np.int64)
-    if t.size and (int(t.min()) < 0 or int(t.max()) > _MAX_T_NS):
+    if t.size and (int(t.min()) < 0 or int(t.max()) > MAX_T_NS):
         raise SeriesError("t_ns outside [0, 2**31 s) (header.stamp range)")
     step = np.diff(t)
     if (step <= 0).any():

@@ -118,22 +118,34 @@ def test_corrupted_bag_fails_cleanly(
     corrupt_ingest(bag, "ros1", data, tmp_path)
 
 
-def test_a_stamp_beyond_the_range_names_the_bag_not_the_output(
+def test_a_stamp_beyond_the_range_drops_that_message_or_strict_refuses_the_bag(
     make_bag: BagFactory, tmp_path: Path
 ) -> None:
     """Found by the fuzz test above (CI, 2026-12-21): byte 7688 set to 128 turns one IMU
-    header stamp into ~2**31 s; the error named the output folder the writer refused."""
+    header stamp into ~2**31 s. Kept what validates: that one sample is dropped and counted
+    in the IMU's quality report; strict: the error names the bag, not the output folder."""
     from impc.errors import LogError
+    from impc.io.reader import read_metadata
     from impc.stages.ingest import ingest_file
 
-    raw = bytearray(make_bag("ros1").read_bytes())
+    good = make_bag("ros1")
+    raw = bytearray(good.read_bytes())
     raw[7688] = 128
     bad = tmp_path / "bad.bag"
     bad.write_bytes(bytes(raw))
     with pytest.raises(LogError) as err:
-        ingest_file(bad, "ros1", tmp_path / "out")
-    assert str(err.value).startswith(f"{bad}: topic /imu: t_ns outside [0, 2**31 s)")
-    assert not (tmp_path / "out").exists()
+        ingest_file(bad, "ros1", tmp_path / "strict", strict=True)
+    assert str(err.value) == (f"{bad}: topic /imu: 1 stamps outside [0, 2**31 s) (strict: true)")
+    assert not (tmp_path / "strict").exists()
+    ingest_file(good, "ros1", tmp_path / "good")
+    ingest_file(bad, "ros1", tmp_path / "kept")
+    n_good = read_flight(tmp_path / "good").imu.t_ns.shape[0]
+    kept = read_flight(tmp_path / "kept")
+    assert kept.imu.t_ns.shape[0] == n_good - 1
+    assert int(kept.imu.t_ns.max()) < 2**31 * 10**9
+    report = read_metadata(tmp_path / "kept").raw["quality"]["/imu"]
+    assert report["stamps_out_of_range_dropped"] == 1
+    assert report["count"] == n_good - 1
 
 
 def test_inspect_bad_file(tmp_path: Path) -> None:
