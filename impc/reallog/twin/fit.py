@@ -91,6 +91,10 @@ class _Problem:
         self.n_blocks = cfg.bootstrap.blocks
         yy = np.concatenate((self.y_rate, self.y_f[:, None]), -1)
         self.sst = ((yy - yy.mean(0)) ** 2).sum(0)
+        # block_stats by (δ, τ): the bootstrap's replicates reweight the blocks, not the
+        # regressors, and their Nelder-Mead runs revisit the same points (real flight: 213
+        # distinct of 1,109 evaluations)
+        self._stats: dict[tuple[float, float], tuple[F64, F64, F64]] = {}
 
     def regressors(self, delay_s: float, tau_s: float) -> tuple[F64, F64]:
         """(r, 3) ∫ a_τ over each window, (r,) the mean of a_T over it."""
@@ -121,7 +125,13 @@ class _Problem:
 
     def block_stats(self, delay_s: float, tau_s: float) -> tuple[F64, F64, F64]:
         """Per block and channel: XᵀX (K, 4, 2, 2), Xᵀy (K, 4, 2), yᵀy (K, 4); thrust's
-        second regressor is zero (no offset)."""
+        second regressor is zero (no offset). Computed once per ``(δ, τ)``; read-only."""
+        key = (delay_s, tau_s)
+        if key not in self._stats:
+            self._stats[key] = self._block_stats(delay_s, tau_s)
+        return self._stats[key]
+
+    def _block_stats(self, delay_s: float, tau_s: float) -> tuple[F64, F64, F64]:
         ia, aT = self.regressors(delay_s, tau_s)
         r = len(aT)
         X = np.zeros((r, 4, 2))

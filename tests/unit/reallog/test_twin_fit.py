@@ -55,9 +55,9 @@ def test_log_geometry_scales_ca_rotor_positions() -> None:
     assert log_geometry({"CA_ROTOR_COUNT": 4}, 0.2) is None  # positions missing
 
 
-def test_fit_recovers_a_non_integer_delay_and_lag_of_lsim() -> None:
+def _lsim_data() -> FitData:
     """Commands at 100 Hz, delayed 12.3 ms, lagged by τ = 21 ms (scipy's lsim on 0.1 ms), rate
-    gains (40, 60, 15) and thrust gain 20: the fit finds them."""
+    gains (40, 60, 15) and thrust gain 20."""
     rng = np.random.default_rng(5)
     t_ctrl = np.arange(0.0, 8.0, 0.01)
     u = np.column_stack((0.5 + 0.1 * rng.uniform(-1, 1, len(t_ctrl)),
@@ -71,13 +71,48 @@ def test_fit_recovers_a_non_integer_delay_and_lag_of_lsim() -> None:
     omega = np.cumsum(a[:, 1:] * gains[1:], 0) * 1e-4
     t_imu = np.arange(0.0, 7.996, 0.004)
     k = np.round(t_imu / 1e-4).astype(np.int64)
-    data = FitData(t_imu, omega[k], gains[0] * a[k, 0], t_ctrl, u,
+    return FitData(t_imu, omega[k], gains[0] * a[k, 0], t_ctrl, u,
                    np.arange(100, len(t_imu) - 1, dtype=np.int64))  # fmt: skip
-    fit, _ = fit_twin(data, TwinConfig(bootstrap={"replicates": 0}, grid_dt_s=2.5e-4))
+
+
+def test_fit_recovers_a_non_integer_delay_and_lag_of_lsim() -> None:
+    """The fit finds the delay, lag and gains :func:`_lsim_data` simulated."""
+    gains = np.array([20.0, 40.0, 60.0, 15.0])
+    fit, _ = fit_twin(_lsim_data(), TwinConfig(bootstrap={"replicates": 0}, grid_dt_s=2.5e-4))
     assert fit.delay_s == pytest.approx(0.0123, abs=3e-4)
     assert fit.tau_s == pytest.approx(0.021, rel=0.03)
     assert fit.thrust_gain_m_s2 == pytest.approx(20.0, rel=5e-3)
     np.testing.assert_allclose(fit.torque_gain_rad_s2, gains[1:], rtol=5e-3)
+
+
+def test_the_bootstrap_reuses_each_points_regressors_and_gives_the_same_fits(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Replicates reweight blocks, not regressors: each (δ, τ) is computed once, and the
+    point fit and every replicate are the bits of recomputing at every evaluation."""
+    import impc.reallog.twin.fit as fit_mod
+
+    data = _lsim_data()
+    cfg = TwinConfig(bootstrap={"replicates": 6}, grid_dt_s=1e-3, coarse_points=4)
+    seen: list[tuple[float, float]] = []
+    regressors = fit_mod._Problem.regressors
+
+    def counted(self: object, delay_s: float, tau_s: float) -> tuple[object, object]:
+        seen.append((delay_s, tau_s))
+        return regressors(self, delay_s, tau_s)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(fit_mod._Problem, "regressors", counted)
+    point, reps = fit_twin(data, cfg)
+    assert len(seen) == len(set(seen))  # once per distinct point
+    solves = len(seen)
+    monkeypatch.setattr(fit_mod._Problem, "block_stats", fit_mod._Problem._block_stats)
+    seen.clear()
+    point0, reps0 = fit_twin(data, cfg)  # every evaluation from scratch
+    assert len(seen) > solves  # the replicates do revisit points
+    for a, b in zip([point, *reps], [point0, *reps0], strict=True):
+        assert (a.delay_s, a.tau_s, a.loss) == (b.delay_s, b.tau_s, b.loss)
+        np.testing.assert_array_equal(a.torque_gain_rad_s2, b.torque_gain_rad_s2)
+        np.testing.assert_array_equal(a.r2, b.r2)
 
 
 def test_block_sums_are_np_add_at_bit_for_bit() -> None:
