@@ -28,6 +28,7 @@ OWNERS = {  # optional dependency -> the only sub-package that may import it
     "gymnasium": "impc.baselines",
     "stable_baselines3": "impc.baselines",
     "ray": "impc.scale.ray_executor",
+    "cloudpickle": "impc.scale.processes",
 }
 
 
