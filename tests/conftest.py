@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+# First of all: `import impc` sets the code-path pins (impc/runtime.py), which only take
+# effect before numpy, torch and numba load. A sub-folder's conftest that imports numpy
+# first would otherwise leave numpy unpinned for the whole session (a stage run in this
+# process then differs in the last bits from the same stage run by the CLI).
+import impc  # noqa: F401  isort: skip
 import shutil
 from collections.abc import Callable
 from pathlib import Path
