@@ -18,6 +18,7 @@ from impc.scale.config import ExecutorConfig
 
 J = TypeVar("J")
 R = TypeVar("R")
+H = TypeVar("H")  # a handle of a submitted job (a future, a Ray object ref)
 
 DoneHook = Callable[[int], None]
 """Called with a job's index once its result is in (any order)."""
@@ -54,6 +55,38 @@ class LocalExecutor:
         """Nothing to release."""
 
 
+def in_job_order(
+    n_jobs: int,
+    max_pending: int,
+    submit: Callable[[int], H],
+    wait: Callable[[list[H]], list[H]],
+    result: Callable[[H, int], R],
+    on_done: DoneHook | None = None,
+) -> Iterator[R]:
+    """The results of jobs ``0 .. n_jobs - 1`` in job order, however they finish.
+
+    ``submit(i)`` starts job ``i`` (at most ``max_pending`` in flight), ``wait(handles)``
+    blocks until at least one has finished and returns those, ``result(handle, i)`` fetches
+    job ``i``'s result (raising its error); ``on_done(i)`` is called as each finishes.
+    """
+    pending: dict[H, int] = {}
+    ready: dict[int, R] = {}
+    nxt_submit = nxt_yield = 0
+    while nxt_yield < n_jobs:
+        while nxt_submit < n_jobs and len(pending) < max_pending:
+            pending[submit(nxt_submit)] = nxt_submit
+            nxt_submit += 1
+        if nxt_yield not in ready:
+            for h in sorted(wait(list(pending)), key=pending.__getitem__):
+                i = pending.pop(h)
+                ready[i] = result(h, i)
+                if on_done is not None:
+                    on_done(i)
+            continue
+        yield ready.pop(nxt_yield)
+        nxt_yield += 1
+
+
 @contextlib.contextmanager
 def open_executor(cfg: ExecutorConfig | None = None) -> Iterator[Executor]:
     """The executor ``cfg`` names (default local), closed when the block ends."""
@@ -75,4 +108,4 @@ def open_executor(cfg: ExecutorConfig | None = None) -> Iterator[Executor]:
         ex.close()
 
 
-__all__ = ["DoneHook", "Executor", "LocalExecutor", "open_executor"]
+__all__ = ["DoneHook", "Executor", "LocalExecutor", "in_job_order", "open_executor"]

@@ -11,7 +11,7 @@ factories are closures, which the standard pickle refuses. Workers are *spawned*
 forked: torch's and numba's thread pools are not safe to fork once started. A spawned
 worker inherits the environment, so the code-path pins (:mod:`impc.runtime`) and numba's
 on-disk cache apply to it as to this process. Each worker runs numba's kernels on
-``threads`` threads (default: the machine's CPUs divided among the workers, at least one);
+the machine's CPUs divided among the workers (at least one thread);
 the thread count never moves a byte (each problem has its own scratch on any thread).
 torch keeps its pinned intra-op thread count, which its reductions split by.
 """
@@ -29,7 +29,7 @@ from typing import Any, TypeVar
 import cloudpickle
 
 from impc.errors import ImpcError
-from impc.scale.executor import DoneHook, LocalExecutor
+from impc.scale.executor import DoneHook, LocalExecutor, in_job_order
 
 J = TypeVar("J")
 R = TypeVar("R")
@@ -55,22 +55,19 @@ class ProcessExecutor:
     """Jobs on ``workers`` spawned processes, at most ``max_pending`` submitted ahead.
 
     Args:
-        workers: worker processes (at least 1).
+        workers: worker processes (at least 1); each runs numba on :func:`default_threads`.
         max_pending: jobs submitted ahead of the results yielded (bounds what is held).
-        threads: numba threads per worker; None: :func:`default_threads`.
     """
 
-    def __init__(self, workers: int, max_pending: int = 64, threads: int | None = None) -> None:
+    def __init__(self, workers: int, max_pending: int = 64) -> None:
         if workers < 1:
             raise ValueError(f"workers: need at least one, got {workers}")
-        self.workers = workers
         self.max_pending = max(max_pending, workers)
-        n_threads = threads if threads is not None else default_threads(workers)
         self._pool = cf.ProcessPoolExecutor(
             max_workers=workers,
             mp_context=multiprocessing.get_context("spawn"),
             initializer=_init_worker,
-            initargs=(n_threads,),
+            initargs=(default_threads(workers),),
         )
 
     def map(
@@ -82,24 +79,14 @@ class ProcessExecutor:
         if len(jobs) == 1:
             yield from LocalExecutor().map(fn, jobs, on_done)
             return
-        pending: dict[cf.Future[R], int] = {}
-        ready: dict[int, R] = {}
-        nxt_submit = nxt_yield = 0
-        while nxt_yield < len(jobs):
-            while nxt_submit < len(jobs) and len(pending) < self.max_pending:
-                blob = cloudpickle.dumps((fn, jobs[nxt_submit]))
-                pending[self._pool.submit(_call, blob)] = nxt_submit
-                nxt_submit += 1
-            if nxt_yield not in ready:
-                done, _ = cf.wait(list(pending), return_when=cf.FIRST_COMPLETED)
-                for fut in sorted(done, key=pending.__getitem__):
-                    i = pending.pop(fut)
-                    ready[i] = self._result(fut, i)
-                    if on_done is not None:
-                        on_done(i)
-                continue
-            yield ready.pop(nxt_yield)
-            nxt_yield += 1
+        yield from in_job_order(
+            len(jobs),
+            self.max_pending,
+            lambda i: self._pool.submit(_call, cloudpickle.dumps((fn, jobs[i]))),
+            lambda futs: list(cf.wait(futs, return_when=cf.FIRST_COMPLETED).done),
+            self._result,
+            on_done,
+        )
 
     def _result(self, fut: cf.Future[Any], i: int) -> Any:
         try:

@@ -20,7 +20,7 @@ import ray.exceptions
 
 from impc.errors import ImpcError
 from impc.scale.config import ExecutorConfig
-from impc.scale.executor import DoneHook
+from impc.scale.executor import DoneHook, in_job_order
 
 J = TypeVar("J")
 R = TypeVar("R")
@@ -93,22 +93,14 @@ class RayExecutor:
     ) -> Iterator[R]:
         """Submit the jobs (``max_pending`` ahead), yield their results in job order."""
         fn_ref = ray.put(fn)
-        pending: dict[ray.ObjectRef[Any], int] = {}
-        ready: dict[int, R] = {}
-        nxt_submit = nxt_yield = 0
-        while nxt_yield < len(jobs):
-            while nxt_submit < len(jobs) and len(pending) < self.cfg.max_pending:
-                pending[self._task.remote(fn_ref, jobs[nxt_submit])] = nxt_submit
-                nxt_submit += 1
-            if nxt_yield not in ready:
-                done, _ = ray.wait(list(pending), num_returns=1)
-                i = pending.pop(done[0])
-                ready[i] = self._get(done[0], i)
-                if on_done is not None:
-                    on_done(i)
-                continue
-            yield ready.pop(nxt_yield)
-            nxt_yield += 1
+        yield from in_job_order(
+            len(jobs),
+            self.cfg.max_pending,
+            lambda i: self._task.remote(fn_ref, jobs[i]),
+            lambda refs: ray.wait(refs, num_returns=1)[0],
+            self._get,
+            on_done,
+        )
 
     def _get(self, ref: ray.ObjectRef[Any], i: int) -> Any:
         try:
