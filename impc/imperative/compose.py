@@ -60,14 +60,14 @@ def _half(
     cfg: TrainerConfig, name: str, folder: Path, key: str, nominal: VehicleParams | None
 ) -> tuple[TrainState | None, str]:
     """The half ``name``'s final state from ``folder``'s checkpoint, or why it cannot serve."""
+    if not (folder / CHECKPOINT).is_file():
+        return None, f"no readable {name} checkpoint in {folder}"
     state = make_state(half_config(cfg, name), nominal)
     try:
-        if not (folder / CHECKPOINT).is_file():
-            raise ImpcError("missing", folder)
         load_checkpoint(state, folder / CHECKPOINT, key=key)
     except StaleCheckpointError:
         return None, f"{name} in {folder} was trained with another config or data"
-    except ImpcError:  # missing or damaged: trained afresh, never trusted
+    except ImpcError:  # damaged: trained afresh, never trusted
         return None, f"no readable {name} checkpoint in {folder}"
     if state.iteration != cfg.iterations:
         return None, f"{name} in {folder} is unfinished"

@@ -26,7 +26,7 @@ from impc.ingest.ros import read_ros
 from impc.ingest.sources import QualityConfig, SourceConfig
 from impc.ingest.ulog import read_ulog
 from impc.io import schema
-from impc.io.columns import MAX_T_NS
+from impc.io.columns import in_stamp_range
 from impc.io.flight import FlightLog
 
 _TOPIC_OF = {s.field: s.topic for s in schema.TOPICS}
@@ -185,7 +185,7 @@ def build_flight(
         if len(inside) == 0:
             continue
         raw_t = s.t_ns[inside]
-        held = (raw_t >= 0) & (raw_t <= MAX_T_NS)  # a time a flight can hold (int32 seconds)
+        held = in_stamp_range(raw_t)
         n_out = int((~held).sum())
         if n_out and src.strict:
             raise LogError(f"topic {_TOPIC_OF[fld]}: {n_out} stamps outside [0, 2**31 s) "

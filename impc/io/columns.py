@@ -35,7 +35,13 @@ SERIES_TYPES: Mapping[MsgKind, type[Series]] = {
     MsgKind.WRENCH: WrenchSeries,
     MsgKind.POSE: PoseSeries,
 }
-MAX_T_NS = (2**31 - 1) * 1_000_000_000  # header.stamp.sec is int32: the latest time held
+_MAX_T_NS = (2**31 - 1) * 1_000_000_000  # header.stamp.sec is int32: the latest time held
+
+
+def in_stamp_range(t_ns: I64) -> npt.NDArray[np.bool_]:
+    """Which of ``t_ns`` (n,) a flight can hold: within ``[0, 2**31 s)`` (header.stamp)."""
+    out: npt.NDArray[np.bool_] = (t_ns >= 0) & (t_ns <= _MAX_T_NS)
+    return out
 
 
 class SeriesError(ValueError):
@@ -59,7 +65,7 @@ def check_times(t_ns: npt.NDArray[np.generic]) -> I64:
     if t.ndim != 1 or not np.issubdtype(t.dtype, np.integer):
         raise SeriesError(f"t_ns must be 1-D integers, got shape {t.shape} dtype {t.dtype}")
     t = t.astype(np.int64)
-    if t.size and (int(t.min()) < 0 or int(t.max()) > MAX_T_NS):
+    if not in_stamp_range(t).all():
         raise SeriesError("t_ns outside [0, 2**31 s) (header.stamp range)")
     step = np.diff(t)
     if (step <= 0).any():
@@ -159,6 +165,7 @@ __all__ = [
     "SeriesError",
     "block_to_columns",
     "check_times",
+    "in_stamp_range",
     "columns_to_series",
     "series_to_block",
 ]
