@@ -165,7 +165,7 @@ __all__ = [
     "SeriesError",
     "block_to_columns",
     "check_times",
-    "in_stamp_range",
     "columns_to_series",
+    "in_stamp_range",
     "series_to_block",
 ]
