@@ -17,6 +17,7 @@ _NUMBA_SOURCES = (
     "control/ilqr/numba_backend.py",
     "control/ilqr/numba_adjoint.py",
     "estimation/strapdown_fast.py",
+    "imperative/replay_numba.py",
 )
 
 

@@ -30,6 +30,7 @@ from impc.estimation.preintegration import preintegrate, propagate_state, rotati
 from impc.estimation.strapdown import integrate
 from impc.imperative.config import BilevelGradient, LossConfig, Robust
 from impc.imperative.dataset import StepData
+from impc.imperative.replay_numba import replay_step, supports
 
 
 def residuals(x_meas: Tensor, x_pred: Tensor, R_meas: Tensor | None = None) -> dict[str, Tensor]:
@@ -133,7 +134,10 @@ def imu_next(data: StepData, x_k: Tensor, imu: Tensor) -> Tensor:
 def replay_prediction(x_k: Tensor, u_k: Tensor, params: RigidBodyParams, dt_s: float) -> Tensor:
     """``F_RK4,θ(x^I_k, u_k)`` (S, 12) under the logged control ``u_k`` (S, 4)."""
     m, J = params()
-    return rk4_step(x_k.detach(), u_k, m, J, dt_s)
+    x = x_k.detach()
+    if supports(x, u_k, m, J):  # float64 on the CPU: the numba kernels (same mathematics)
+        return replay_step(x, u_k, m, J, dt_s)
+    return rk4_step(x, u_k, m, J, dt_s)
 
 
 def bilevel_prediction(
