@@ -16,6 +16,7 @@ _NUMBA_SOURCES = (
     "control/ilqr/numba_settings.py",
     "control/ilqr/numba_backend.py",
     "control/ilqr/numba_adjoint.py",
+    "control/ilqr/numba_curvature.py",
     "estimation/strapdown_fast.py",
     "imperative/replay_numba.py",
 )

@@ -7,10 +7,10 @@ held to it by the tests to 1e-10), one problem per kernel call, batched like the
 1. ``[F_x | F_v]`` along the solution (:func:`.numba_backend.linearise_path`), the costates
    :math:`\lambda_N = \nabla\ell_N`, :math:`\lambda_k = \nabla_x\ell_k + F_x^\top\lambda_{k+1}`;
 2. with ``exact_hessian`` the dynamics curvature
-   :math:`\nabla^2_\nu(\lambda_{k+1}^\top F(\nu_k))` column by column, as the complex-step
-   derivative of the reverse-mode gradient :func:`.numba_model.rk4_vjp` along each of the
-   ten directions F depends on non-linearly (Θ, ω, the four controls; position and
-   velocity columns are zero): exact to rounding, no step size to tune;
+   :math:`\nabla^2_\nu(\lambda_{k+1}^\top F(\nu_k))` on the ten directions F depends on
+   non-linearly (Θ, ω, the four controls; position and velocity columns are zero), all ten
+   at once by forward-over-reverse differentiation of :func:`.numba_model.rk4_vjp`
+   (:func:`.numba_curvature.rk4_curvature`): exact to rounding, no step size to tune;
 3. the adjoint LQR with the clamped set fixed (:func:`.numba_riccati.lqr_fixed_side`),
    the forward sweep for :math:`(\delta x, \delta v)` and the backward one for
    :math:`\delta\lambda`;
@@ -33,6 +33,7 @@ from torch import Tensor
 
 from impc.arrays import F64, I8
 from impc.control.ilqr.numba_backend import PARALLEL_MIN_BATCH, compact_problem, linearise_path
+from impc.control.ilqr.numba_curvature import T_ROWS, rk4_curvature
 from impc.control.ilqr.numba_model import JAC_ROWS, rk4_vjp
 from impc.control.ilqr.numba_riccati import WORK_ROWS, lqr_fixed_side
 from impc.control.problem import OCPData, OCPStatic, Problem
@@ -130,26 +131,32 @@ def adjoint_one(
     zx = np.empty(NX, dtype=np.complex128)
     zu = np.empty(NU, dtype=np.complex128)
     zl = np.empty(NX, dtype=np.complex128)
-    ex = np.zeros(NX)
     eu = np.zeros(NU)
-    zero = np.zeros(NX)
-    if exact:
+    if exact:  # the columns _LIVE of ∇²(λᵀF) at every stage, all ten at once
+        inv_mass, J, Jinv, g, h = body
+        n_live = len(_LIVE)
+        dirs = np.zeros((NV, n_live))
+        for n in range(n_live):
+            j = _LIVE[n]
+            if j < NX:
+                dirs[j, n] = 1.0
+            else:
+                for i in range(NU):
+                    dirs[NX + i, n] = mix[i, j - NX]
+        curv = np.empty((NV, n_live))
+        cw = np.empty((4, JAC_ROWS, NV))
+        cT = np.empty((4, T_ROWS, n_live))
+        cR = np.empty((5, NX, n_live))
         for t in range(N):
-            for j in _LIVE:
-                if j < NX:
-                    ex[j] = 1.0
-                else:
-                    for i in range(NU):
-                        eu[i] = mix[i, j - NX]
-                _cs_vjp(x[t], u[t], ex, eu, lam[t], zero, body, G, W, zx, zu, zl, False)
-                ex[:] = 0.0
-                eu[:] = 0.0
+            rk4_curvature(x[t], u[t], lam[t], dirs, inv_mass, J, Jinv, g, h, curv, cw, cT, cR)
+            for n in range(n_live):
+                j = _LIVE[n]
                 for i in range(NX):
-                    H[t, i, j] += G[0, i].imag / EPS_CS
+                    H[t, i, j] += curv[i, n]
                 for i in range(NU):
                     s = 0.0
                     for r in range(NU):
-                        s += mix[r, i] * (G[1, r].imag / EPS_CS)
+                        s += mix[r, i] * curv[NX + r, n]
                     H[t, NX + i, j] += s
     gin = np.empty((N, NV))
     for t in range(N):

@@ -365,4 +365,17 @@ def rk4_vjp(
                     jb[3 * a + b] -= Jinv[i, a] * mb[3 + 3 * i + j] * Jinv[b, j]
 
 
-__all__ = ["JAC_ROWS", "derivative", "rk4_vjp", "step", "step_jacobians"]
+#: Rows of :func:`blocks`'s workspace: (E, P, W, z_B/m, f, the stage state), for the
+#: second-order kernels (:mod:`.numba_curvature`).
+BLOCK_ROWS = (_E, _P, _W, _BZ, _K, _XS)
+blocks = _blocks
+
+__all__ = [
+    "BLOCK_ROWS",
+    "JAC_ROWS",
+    "blocks",
+    "derivative",
+    "rk4_vjp",
+    "step",
+    "step_jacobians",
+]
