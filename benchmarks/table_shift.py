@@ -41,9 +41,9 @@ def main() -> None:
             + [pl.col("lost_control") != pl.col("lost_control_after")]
         )
     )
+    flipped = joined.filter(pl.col("lost_control") != pl.col("lost_control_after")).height
     print(f"{joined.height} flights, {changed.height} with any metric changed; "
-          f"lost-control flags changed: "
-          f"{joined.filter(pl.col('lost_control') != pl.col('lost_control_after')).height}")  # fmt: skip
+          f"lost-control flags changed: {flipped}")  # fmt: skip
     cells = joined.group_by(cell).agg(
         [pl.col(m).mean().alias(f"{m}_mean") for m in metrics]
         + [pl.col(f"{m}_after").mean().alias(f"{m}_mean_after") for m in metrics]
