@@ -94,11 +94,11 @@ def test_what_stays_bitwise_equal_and_what_needs_the_pin(
     assert runs["numpy_baseline"]["ppo_forward"] == pinned["ppo_forward"]
     # ... ATen's kernel set does for the PPO network: its vectorised and scalar kernels round
     # differently, so ATEN_CPU_CAPABILITY is pinned (AVX2, which every machine of the class
-    # has). The replay training no longer reaches such a kernel: since the rigid-body step
-    # inverts the one 3x3 inertia instead of a batched solve per state, its weights are the
-    # same bytes on both kernel sets (they differed by 1 ulp of inertia before).
+    # has). torch.optim.Adam's update is such a kernel too (three steps on random 3-vectors:
+    # 30 of 200 runs differ between the two kernel sets, by at most 1 ulp), so the trained
+    # weights may differ by rounding between them (this probe's do since the replay step runs
+    # on numba: its gradients round differently from torch's RK4); the pin holds them fixed.
     aten = runs["aten_default"]
-    assert aten["train_weights"] == pinned["train_weights"]
     assert aten["ppo_forward"] != pinned["ppo_forward"]
     # The differences are rounding, far below what the tables print (3 decimals).
     a, b = np.asarray(aten["ppo_actions"]), np.asarray(pinned["ppo_actions"])

@@ -27,7 +27,7 @@ import numpy as np
 from numba import njit
 
 from impc.arrays import F64
-from impc.control.ilqr.numba_model import BLOCK_ROWS, JAC_ROWS, blocks
+from impc.control.ilqr.numba_model import BLOCK_ROWS, JAC_ROWS, at_times, blocks, rate_block
 
 NX, NU, NV = 12, 4, 16
 _E, _P, _W, _BZ, _K, _XS = BLOCK_ROWS
@@ -64,6 +64,7 @@ def _stage_tangents(ws: F64, u: F64, inv_mass: float, J: F64, Jinv: F64, dX: F64
     ztp = (-sp * ct * cf, cp * ct * cf, 0.0)
     zpp = (-z[0], -z[1], 0.0)
     E, P, W, BZ = _E, _P, _W, _BZ
+    Wd = np.empty((3, 3))
     for n in range(dX.shape[1]):
         f_, t_, s_ = dX[3, n], dX[4, n], dX[5, n]
         dp, dq, dr = dX[9, n], dX[10, n], dX[11, n]
@@ -88,22 +89,11 @@ def _stage_tangents(ws: F64, u: F64, inv_mass: float, J: F64, Jinv: F64, dX: F64
             T[_TP + 3 * i + 1, n] = d_at * zt[i] + a_t * (zft[i] * f_ + ztt[i] * t_ + ztp[i] * s_)
             T[_TP + 3 * i + 2, n] = d_at * zp[i] + a_t * (zfp[i] * f_ + ztp[i] * t_ + zpp[i] * s_)
             T[_TB + i, n] = inv_mass * (zf[i] * f_ + zt[i] * t_ + zp[i] * s_)
-        # W = J⁻¹ S(ω) is linear in ω: Ẇ = J⁻¹ S(ω̇), S as in numba_model._blocks
-        jw0 = J[0, 0] * dp + J[0, 1] * dq + J[0, 2] * dr
-        jw1 = J[1, 0] * dp + J[1, 1] * dq + J[1, 2] * dr
-        jw2 = J[2, 0] * dp + J[2, 1] * dq + J[2, 2] * dr
-        for j in range(3):
-            s0 = -(-dr * J[1, j] + dq * J[2, j])
-            s1 = -(dr * J[0, j] - dp * J[2, j])
-            s2 = -(-dq * J[0, j] + dp * J[1, j])
-            if j == 0:
-                s1, s2 = s1 + jw2, s2 - jw1
-            elif j == 1:
-                s0, s2 = s0 - jw2, s2 + jw0
-            else:
-                s0, s1 = s0 + jw1, s1 - jw0
-            for i in range(3):
-                T[_TW + 3 * i + j, n] = Jinv[i, 0] * s0 + Jinv[i, 1] * s1 + Jinv[i, 2] * s2
+        # W = J⁻¹ S(ω) is linear in ω: Ẇ = J⁻¹ S(ω̇)
+        rate_block(J, Jinv, dp, dq, dr, Wd)
+        for i in range(3):
+            for j in range(3):
+                T[_TW + 3 * i + j, n] = Wd[i, j]
         # K̇ = A Ẋ + B d_u
         for i in range(3):
             T[_TK + i, n] = dX[6 + i, n]
@@ -166,14 +156,9 @@ def rk4_curvature(
             for n in range(n_dir):
                 dkb[i, n] = c_stage[s + 1] * dxs[i, n] if s < 3 else 0.0
                 dxs[i, n] = 0.0
-        for i in range(3):  # X̄_s = A_sᵀ k̄_s and its tangent (Ȧᵀ k̄ + Aᵀ k̄̇)
-            xs[6 + i] += kb[i]
+        at_times(ws, kb, xs)  # X̄_s = A_sᵀ k̄_s
+        for i in range(3):  # its tangent, Ȧᵀ k̄ + Aᵀ k̄̇
             ke, kp, kw = kb[3 + i], kb[6 + i], kb[9 + i]
-            xs[3] += ws[_E + i, 0] * ke
-            xs[4] += ws[_E + i, 1] * ke
-            for j in range(3):
-                xs[9 + j] += ws[_E + i, 2 + j] * ke + ws[_W + i, j] * kw
-                xs[3 + j] += ws[_P + i, j] * kp
             for n in range(n_dir):
                 dke, dkp, dkw = dkb[3 + i, n], dkb[6 + i, n], dkb[9 + i, n]
                 dxs[6 + i, n] += dkb[i, n]

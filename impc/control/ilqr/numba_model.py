@@ -44,6 +44,27 @@ def net_moment(J: Num, u: Num, p: Any, q: Any, r: Any) -> tuple[Any, Any, Any]:
     return u[1] - (q * jw2 - r * jw1), u[2] - (r * jw0 - p * jw2), u[3] - (p * jw1 - q * jw0)
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def rate_block(J: Num, Jinv: Num, p: Any, q: Any, r: Any, W: Num) -> None:
+    """``W[:, :3] = J⁻¹ S``, the rate rows' block ∂ω̇/∂ω at body rate (p, q, r), with
+    ``S = hat(Jω) − hat(ω) J`` (linear in ω, so it is also that block's tangent along ω̇)."""
+    jw0 = J[0, 0] * p + J[0, 1] * q + J[0, 2] * r
+    jw1 = J[1, 0] * p + J[1, 1] * q + J[1, 2] * r
+    jw2 = J[2, 0] * p + J[2, 1] * q + J[2, 2] * r
+    for j in range(3):  # column j of S
+        s0 = -(-r * J[1, j] + q * J[2, j])
+        s1 = -(r * J[0, j] - p * J[2, j])
+        s2 = -(-q * J[0, j] + p * J[1, j])
+        if j == 0:
+            s1, s2 = s1 + jw2, s2 - jw1
+        elif j == 1:
+            s0, s2 = s0 - jw2, s2 + jw0
+        else:
+            s0, s1 = s0 + jw1, s1 - jw0
+        for i in range(3):
+            W[i, j] = Jinv[i, 0] * s0 + Jinv[i, 1] * s1 + Jinv[i, 2] * s2
+
+
 @njit(cache=True, error_model="numpy")
 def derivative(x: F64, u: F64, inv_mass: float, J: F64, Jinv: F64, g: float, out: F64) -> None:
     """Write ``out = f(x, u)`` (12,) for one state x (12,) and wrench u (4,)."""
@@ -170,25 +191,8 @@ def _blocks(u: F64, inv_mass: float, J: F64, Jinv: F64, g: float, w: F64) -> Non
     w[f, 6] = a_t * (cp * stcf + sp * sf)
     w[f, 7] = a_t * (sp * stcf - cp * sf)
     w[f, 8] = a_t * (ct * cf) - g
-    jw0 = J[0, 0] * p + J[0, 1] * q + J[0, 2] * r
-    jw1 = J[1, 0] * p + J[1, 1] * q + J[1, 2] * r
-    jw2 = J[2, 0] * p + J[2, 1] * q + J[2, 2] * r
-    # S = hat(Jw) - hat(w) J (column j), W = J⁻¹ S
-    for j in range(3):
-        s0 = -(-r * J[1, j] + q * J[2, j])
-        s1 = -(r * J[0, j] - p * J[2, j])
-        s2 = -(-q * J[0, j] + p * J[1, j])
-        if j == 0:
-            s1, s2 = s1 + jw2, s2 - jw1
-        elif j == 1:
-            s0, s2 = s0 - jw2, s2 + jw0
-        else:
-            s0, s1 = s0 + jw1, s1 - jw0
-        for i in range(3):
-            w[_W + i, j] = Jinv[i, 0] * s0 + Jinv[i, 1] * s1 + Jinv[i, 2] * s2
-    m0 = u[1] - (q * jw2 - r * jw1)
-    m1 = u[2] - (r * jw0 - p * jw2)
-    m2 = u[3] - (p * jw1 - q * jw0)
+    rate_block(J, Jinv, p, q, r, w[_W : _W + 3])
+    m0, m1, m2 = net_moment(J, u, p, q, r)
     for i in range(3):
         w[f, 9 + i] = Jinv[i, 0] * m0 + Jinv[i, 1] * m1 + Jinv[i, 2] * m2
 
@@ -284,6 +288,19 @@ def step_jacobians(
         Fxu[i, 6 + i] = (h / 6.0) * 6.0  # Σ of the unit velocity columns: 1 + 2 + 2 + 1
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def at_times(ws: Num, kb: Num, xs: Num) -> None:
+    """``xs += Aᵀ kb`` (12,), A = ∂f/∂x at a stage from its blocks ``ws`` (see :func:`blocks`)."""
+    for i in range(3):
+        xs[6 + i] += kb[i]
+        ke, kp, kw = kb[3 + i], kb[6 + i], kb[9 + i]
+        xs[3] += ws[_E + i, 0] * ke
+        xs[4] += ws[_E + i, 1] * ke
+        for j in range(3):
+            xs[9 + j] += ws[_E + i, 2 + j] * ke + ws[_W + i, j] * kw
+            xs[3 + j] += ws[_P + i, j] * kp
+
+
 @njit(cache=True, error_model="numpy")
 def rk4_vjp(
     x: Num, u: Num, lam: Num, inv_mass: float, J: F64, Jinv: F64, g: float, h: float,
@@ -324,15 +341,7 @@ def rk4_vjp(
             if s < 3:
                 kb[i] += c_stage[s + 1] * xs[i]
             xs[i] = 0.0
-        # X̄_s = A_sᵀ k̄_s from the blocks of A (see _blocks)
-        for i in range(3):
-            xs[6 + i] += kb[i]
-            ke, kp, kw = kb[3 + i], kb[6 + i], kb[9 + i]
-            xs[3] += ws[_E + i, 0] * ke
-            xs[4] += ws[_E + i, 1] * ke
-            for j in range(3):
-                xs[9 + j] += ws[_E + i, 2 + j] * ke + ws[_W + i, j] * kw
-                xs[3 + j] += ws[_P + i, j] * kp
+        at_times(ws, kb, xs)  # X̄_s = A_sᵀ k̄_s
         # B_sᵀ k̄_s and the parameters at X_s: m (through 1/m), J⁻¹ and J
         tz = ws[_BZ, 0] * kb[6] + ws[_BZ, 1] * kb[7] + ws[_BZ, 2] * kb[8]
         ub[0] += tz
@@ -373,8 +382,10 @@ blocks = _blocks
 __all__ = [
     "BLOCK_ROWS",
     "JAC_ROWS",
+    "at_times",
     "blocks",
     "derivative",
+    "rate_block",
     "rk4_vjp",
     "step",
     "step_jacobians",
