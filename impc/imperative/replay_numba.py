@@ -25,10 +25,8 @@ from numba import njit, prange
 from torch import Tensor
 
 from impc.arrays import F64
-from impc.control.ilqr.numba_model import JAC_ROWS, rk4_vjp, step
+from impc.control.ilqr.numba_model import JAC_ROWS, NV, NX, rk4_vjp, step
 from impc.dynamics.state import GRAVITY_M_S2
-
-NX = 12
 
 #: States per chunk: the unit of the threads' work and of the θ-gradient's partial sums.
 CHUNK = 512
@@ -50,7 +48,7 @@ def _theta_vjp(x: F64, u: F64, lam: F64, inv_mass: float, J: F64, Jinv: F64, g: 
     S = x.shape[0]
     for c in prange((S + CHUNK - 1) // CHUNK):
         grads = np.empty((6, NX))
-        w = np.empty((4, JAC_ROWS, 16))
+        w = np.empty((4, JAC_ROWS, NV))
         acc = np.zeros(10)
         for s in range(c * CHUNK, min(S, (c + 1) * CHUNK)):
             rk4_vjp(x[s], u[s], lam[s], inv_mass, J, Jinv, g, h, grads, w, True)

@@ -33,7 +33,7 @@ from torch import Tensor
 
 from impc.arrays import F64, I8
 from impc.control.ilqr.numba_backend import PARALLEL_MIN_BATCH, compact_problem, linearise_path
-from impc.control.ilqr.numba_curvature import T_ROWS, rk4_curvature
+from impc.control.ilqr.numba_curvature import rk4_curvature, workspaces
 from impc.control.ilqr.numba_model import JAC_ROWS, rk4_vjp
 from impc.control.ilqr.numba_riccati import WORK_ROWS, lqr_fixed_side
 from impc.control.problem import OCPData, OCPStatic, Problem
@@ -144,9 +144,7 @@ def adjoint_one(
                 for i in range(NU):
                     dirs[NX + i, n] = mix[i, j - NX]
         curv = np.empty((NV, n_live))
-        cw = np.empty((4, JAC_ROWS, NV))
-        cT = np.empty((4, T_ROWS, n_live))
-        cR = np.empty((5, NX, n_live))
+        cw, cT, cR = workspaces(n_live)
         for t in range(N):
             rk4_curvature(x[t], u[t], lam[t], dirs, inv_mass, J, Jinv, g, h, curv, cw, cT, cR)
             for n in range(n_live):

@@ -27,9 +27,16 @@ import numpy as np
 from numba import njit
 
 from impc.arrays import F64
-from impc.control.ilqr.numba_model import BLOCK_ROWS, JAC_ROWS, at_times, blocks, rate_block
+from impc.control.ilqr.numba_model import (
+    BLOCK_ROWS,
+    JAC_ROWS,
+    NV,
+    NX,
+    at_times,
+    blocks,
+    rate_block,
+)
 
-NX, NU, NV = 12, 4, 16
 _E, _P, _W, _BZ, _K, _XS = BLOCK_ROWS
 # Rows of the tangent workspace T[s] (rows × directions): E (15), P (9), W (9), z_B/m (3), K̇ (12)
 _TE, _TP, _TW, _TB, _TK = 0, 15, 24, 33, 36
@@ -124,7 +131,7 @@ def rk4_curvature(
         out: (16, n) out: rows 0–11 along x, 12–15 along u.
         w: (4, JAC_ROWS, 16) scratch (the primal's blocks per RK4 stage).
         T: (4, T_ROWS, n) scratch (the tangents per stage).
-        R: (5, 12, n) scratch (the reverse pass's tangents and the stage state's).
+        R: (3, 12, n) scratch (the stage state's tangents, then the reverse pass's).
     """
     n_dir = d.shape[1]
     c_stage = (0.0, 0.5 * h, 0.5 * h, h)
@@ -183,9 +190,10 @@ def rk4_curvature(
                 out[i, n] += dxs[i, n]
 
 
+@njit(cache=True)
 def workspaces(n_dir: int) -> tuple[F64, F64, F64]:
     """Scratch ``(w, T, R)`` for :func:`rk4_curvature` with ``n_dir`` directions."""
-    return np.empty((4, JAC_ROWS, NV)), np.empty((4, T_ROWS, n_dir)), np.empty((5, NX, n_dir))
+    return np.empty((4, JAC_ROWS, NV)), np.empty((4, T_ROWS, n_dir)), np.empty((3, NX, n_dir))
 
 
-__all__ = ["T_ROWS", "rk4_curvature", "workspaces"]
+__all__ = ["rk4_curvature", "workspaces"]

@@ -147,7 +147,7 @@ _LIVE = (3, 4, 5, 9, 10, 11, 12, 13, 14, 15)
 
 
 @njit(cache=True, error_model="numpy")
-def _blocks(u: F64, inv_mass: float, J: F64, Jinv: F64, g: float, w: F64) -> None:
+def blocks(u: F64, inv_mass: float, J: F64, Jinv: F64, g: float, w: F64) -> None:
     """``f(x, u)`` and the non-zero blocks of ∂f/∂x and ∂f/∂u at (x, u), x = row ``_XS``.
 
     Writes rows of ``w``: ``_E`` (3 × 5) Euler rows on columns (φ, θ, p, q, r); ``_P``
@@ -243,7 +243,7 @@ def step_jacobians(
         w[XS, i] = x[i]
     c_prev = 0.0
     for s in range(4):
-        _blocks(u, inv_mass, J, Jinv, g, w)
+        blocks(u, inv_mass, J, Jinv, g, w)
         if s == 0:  # D = [A1 | B1]
             for i in range(NX):
                 for j in _LIVE:
@@ -327,7 +327,7 @@ def rk4_vjp(
             w[s, _XS, i] = x[i]
             if s > 0:
                 w[s, _XS, i] += c_stage[s] * w[s - 1, _K, i]
-        _blocks(u, inv_mass, J, Jinv, g, w[s])
+        blocks(u, inv_mass, J, Jinv, g, w[s])
     xb, ub, jb, kb, xs, mb = grads[0], grads[1], grads[2], grads[3], grads[4], grads[5]
     for i in range(NX):
         xb[i] = lam[i]
@@ -377,7 +377,6 @@ def rk4_vjp(
 #: Rows of :func:`blocks`'s workspace: (E, P, W, z_B/m, f, the stage state), for the
 #: second-order kernels (:mod:`.numba_curvature`).
 BLOCK_ROWS = (_E, _P, _W, _BZ, _K, _XS)
-blocks = _blocks
 
 __all__ = [
     "BLOCK_ROWS",
