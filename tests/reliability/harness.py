@@ -114,7 +114,8 @@ def worker() -> None:
     resource.setrlimit(resource.RLIMIT_AS, (MEMORY_CAP_BYTES, MEMORY_CAP_BYTES))
     channel = os.fdopen(os.dup(1), "w", buffering=1)
     os.dup2(2, 1)  # anything the readers print goes to stderr, not into the protocol
-    scratch = Path(tempfile.mkdtemp(prefix="impc-worker-"))
+    # under the pool's directory, which the pool removes (a killed worker cannot clean up)
+    scratch = Path(tempfile.mkdtemp(prefix="worker-", dir=os.environ["IMPC_HARNESS_SCRATCH"]))
     for line in sys.stdin:
         task = json.loads(line)
         try:
@@ -131,9 +132,11 @@ class Pool:
     def __init__(self, timeout_s: float) -> None:
         self.timeout_s = timeout_s
         self.proc: subprocess.Popen[str] | None = None
+        # the workers' scratch; removed when the pool is collected or at exit at the latest
+        self._scratch = tempfile.TemporaryDirectory(prefix="impc-worker-")
 
     def _start(self) -> subprocess.Popen[str]:
-        env = dict(os.environ, PYTHONPATH=str(REPO))
+        env = dict(os.environ, PYTHONPATH=str(REPO), IMPC_HARNESS_SCRATCH=self._scratch.name)
         return subprocess.Popen(
             [sys.executable, __file__, "--worker"],
             stdin=subprocess.PIPE,
