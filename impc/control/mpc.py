@@ -17,18 +17,19 @@ trajectories with gradients chosen by :class:`~impc.control.gradients.GradMode`.
 from __future__ import annotations
 
 import math
-from typing import Any, Literal, NamedTuple, Self
+from typing import Any, NamedTuple
 
 import torch
-from pydantic import Field, model_validator
 from torch import Tensor, nn
 
-from impc.config import StrictConfig
-from impc.control.cost import MU_DIM, CostWeights
+from impc.control.cost import MU_DIM
 from impc.control.gradients import ImplicitMPC
+from impc.control.hover_pack import HoverPack
 from impc.control.ilqr.backend import BACKENDS, Backend, select_backend
+from impc.control.ilqr.numba_backend import compact_problem, pack, run_packed
 from impc.control.ilqr.result import SolveResult
 from impc.control.ilqr.torch_backend import gn_step, solve
+from impc.control.mpc_config import LimitMode, MPCConfig
 from impc.control.problem import (
     OCPData,
     OCPStatic,
@@ -37,64 +38,10 @@ from impc.control.problem import (
     rollout,
     to_wrench,
 )
-from impc.control.settings import GradMode, ILQRConfig
+from impc.control.settings import GradMode
 from impc.dynamics.mixer import mixer_matrix
 from impc.dynamics.vehicle import VehicleParams
 from impc.errors import ImpcError
-
-LimitMode = Literal["rotor", "wrench", "none"]
-
-
-class MPCConfig(StrictConfig):
-    """MPC settings; immutable.
-
-    Attributes:
-        horizon: N, number of control intervals.
-        dt_s: RK4 step and control interval, s.
-        limits: ``"rotor"`` box on rotor thrusts, ``"wrench"`` box on [T, τ], ``"none"``.
-        wrench_min: lower [T, τx, τy, τz] for ``"wrench"`` (None: the smallest wrench
-            the rotors reach per axis).
-        wrench_max: upper [T, τx, τy, τz] for ``"wrench"`` (None: the largest per axis).
-        weights: default diagonal Q and terminal Q_N (used when forward gets no Q / Q_N).
-        grad_mode: how gradients are computed.
-        k_steps: passes differentiated by ``GradMode.K_STEP``.
-        exact_hessian: ``GradMode.IMPLICIT`` keeps the dynamics curvature in the adjoint.
-        warm_start: start from the previous call's solution shifted by one step.
-        solver: iLQR settings.
-        backend: solve phase: ``"numba"`` (float64 CPU, no gradient or
-            ``GradMode.IMPLICIT``), ``"torch"`` (any dtype/device, every grad mode) or
-            ``"auto"`` (numba where it applies, else torch):
-            :func:`impc.control.ilqr.backend.select_backend`.
-    """
-
-    horizon: int = 20
-    dt_s: float = 0.02
-    limits: LimitMode = "rotor"
-    wrench_min: tuple[float, float, float, float] | None = None
-    wrench_max: tuple[float, float, float, float] | None = None
-    weights: CostWeights = Field(default_factory=CostWeights)
-    grad_mode: GradMode = GradMode.IMPLICIT
-    k_steps: int = 5
-    exact_hessian: bool = True
-    warm_start: bool = True
-    solver: ILQRConfig = Field(default_factory=ILQRConfig)
-    backend: Backend = "auto"
-
-    @model_validator(mode="after")
-    def _check(self) -> Self:
-        if self.horizon < 1:
-            raise ValueError(f"horizon must be >= 1, got {self.horizon}")
-        if not (math.isfinite(self.dt_s) and self.dt_s > 0):
-            raise ValueError(f"dt_s must be positive, got {self.dt_s}")
-        if self.k_steps < 1:
-            raise ValueError(f"k_steps must be >= 1, got {self.k_steps}")
-        if (self.wrench_min is None) != (self.wrench_max is None):
-            raise ValueError("wrench_min and wrench_max must be given together")
-        if self.wrench_min is not None and self.wrench_max is not None:
-            for i, (lo, hi) in enumerate(zip(self.wrench_min, self.wrench_max, strict=True)):
-                if not lo <= hi:
-                    raise ValueError(f"wrench_min[{i}] = {lo} exceeds wrench_max[{i}] = {hi}")
-        return self
 
 
 class MPCSolution(NamedTuple):
@@ -173,6 +120,7 @@ class MPC(nn.Module):
         # call (cost matrices, bounds, the mixer's inverse). Same operations on the same
         # values, so the same bytes; it saves ~0.3 ms of a ~3 ms closed-loop call at B = 4.
         self._constants: dict[tuple[torch.dtype, torch.device, int], _Constants] = {}
+        self._hover: HoverPack | None = None  # the last numba hover call's packed problem
 
     def reset(self) -> None:
         """Forget the warm start (call between independent episodes)."""
@@ -302,19 +250,55 @@ class MPC(nn.Module):
             ImpcError: infeasible limits (hover thrust outside what the actuators deliver).
         """
         # x_init: (B, 12) -> solution x: (B, N+1, 12), u: (B, N, 4)
-        data, static, k = self.prepare(x_init, mass_kg, inertia_kgm2, x_ref, u_ref, Q, p, Q_N, p_N)
-        M = static.mix
-        v_init = self._initial_guess(data, static)
-        x, v, res = self._solve(data, static, v_init)
+        hover = all(a is None for a in (x_ref, u_ref, Q, p, Q_N, p_N))
+        packs = hover and self._packs(x_init, mass_kg, inertia_kgm2)
+        hp, prev = self._hover, self._v_prev
+        if (
+            packs
+            and hp is not None
+            and prev is not None
+            and hp.fits(x_init, mass_kg, inertia_kgm2, self.config)
+            and prev.shape[1] == hp.batch
+        ):
+            res = hp.solve(x_init, prev)  # the problem of the last call, at the new state
+            M, Minv = hp.mix, hp.mixer_inverse
+            x, v = res.x, res.v
+        else:
+            data, static, k = self.prepare(
+                x_init, mass_kg, inertia_kgm2, x_ref, u_ref, Q, p, Q_N, p_N
+            )
+            M, Minv = static.mix, k.mixer_inverse
+            v_init = self._initial_guess(data, static)
+            if packs:  # numba_solve, keeping the packed problem for the next call
+                self._hover = hp = HoverPack(
+                    pack(compact_problem(data, static), v_init, self.config.solver),
+                    mass_kg, inertia_kgm2, self.config, M, Minv,
+                )  # fmt: skip
+                res = run_packed(hp.packed)
+                x, v = res.x, res.v
+            else:
+                x, v, res = self._solve(data, static, v_init)
         self.last_result = res
         if self.config.warm_start:
             self._v_prev = res.v.detach()
         u = to_wrench(v, M)
-        f = to_wrench(u, k.mixer_inverse)
+        f = to_wrench(u, Minv)
         return MPCSolution(
             x.transpose(0, 1), u.transpose(0, 1), f.transpose(0, 1), res.cost, res.converged,
             res.iterations,
         )  # fmt: skip
+
+    def _packs(self, x_init: Tensor, mass_kg: Tensor, inertia_kgm2: Tensor) -> bool:
+        """Whether a default-reference call runs numba without a gradient, warm-started."""
+        cfg = self.config
+        if not (cfg.warm_start and x_init.dtype == torch.float64 and x_init.device.type == "cpu"):
+            return False
+        grad = torch.is_grad_enabled() and any(
+            t.requires_grad for t in (x_init, mass_kg, inertia_kgm2)
+        )
+        return not grad and select_backend(
+            cfg.backend, x_init.dtype, x_init.device, False, cfg.grad_mode
+        ) == "numba"  # fmt: skip
 
     def _constants_for(self, B: int, dtype: torch.dtype, device: torch.device) -> _Constants:
         key = (dtype, device, B)

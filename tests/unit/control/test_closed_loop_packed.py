@@ -1,4 +1,5 @@
-"""The closed-loop controller's packed fast path flies the MPC module's flights to the bit."""
+"""The closed-loop controller (the module's packed hover path) flies the rebuilt module's
+flights to the bit."""
 
 from __future__ import annotations
 
@@ -29,7 +30,7 @@ FIELDS = ("gt_state", "gyro_rad_s", "estimate", "control")
 
 
 class ModuleController:
-    """The controller as it was: every call through ``MPC.forward`` (the reference)."""
+    """The reference: every call rebuilds the problem (an explicit Q skips the packed path)."""
 
     def __init__(self, vehicle: VehicleParams, config: MPCConfig | None = None) -> None:
         self.mpc = MPC(vehicle, config)
@@ -40,8 +41,10 @@ class ModuleController:
         self.mpc.reset()
 
     def __call__(self, t_s: float, x_est: Tensor) -> Tensor:
+        Q = self.mpc.config.weights.stage_matrix(torch.float64)
         with torch.no_grad():
-            return self.mpc(x_est.to(torch.float64), self.mass_kg, self.inertia_kgm2).first_action
+            x = x_est.to(torch.float64)
+            return self.mpc(x, self.mass_kg, self.inertia_kgm2, Q=Q).first_action
 
 
 @pytest.mark.parametrize(
