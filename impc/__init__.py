@@ -29,6 +29,10 @@ def _numba_cache_dir() -> None:
     ``ilqr/numba_backend.py`` that calls an edited ``ilqr/numba_riccati.py`` would load the
     stale machine code. One folder per fingerprint of every compiled module makes any edit a
     fresh compile. A ``NUMBA_CACHE_DIR`` set by the user wins.
+
+    Inside that folder numba finds a kernel by its module's place in the package
+    (:class:`impc.numba_cache.PackageCacheLocator`), so another clone of the same sources
+    loads the kernels this one compiled instead of compiling them again.
     """
     if "NUMBA_CACHE_DIR" in os.environ:
         return
@@ -38,6 +42,12 @@ def _numba_cache_dir() -> None:
         h.update((root / rel).read_bytes())
     base = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache"))
     os.environ["NUMBA_CACHE_DIR"] = str(base / "impc-numba" / h.hexdigest()[:16])
+    # numba's default locators after ours: anything not in this package is found as before
+    os.environ.setdefault(
+        "NUMBA_CACHE_LOCATOR_CLASSES",
+        "impc.numba_cache.PackageCacheLocator,UserProvidedCacheLocator,InTreeCacheLocator,"
+        "UserWideCacheLocator,IPythonCacheLocator,ZipCacheLocator",
+    )
 
 
 _runtime.pin_code_paths()  # before anything imports numpy, torch or numba

@@ -51,3 +51,50 @@ def test_cache_dir_is_keyed_by_the_sources(monkeypatch: pytest.MonkeyPatch, tmp_
     monkeypatch.setenv("NUMBA_CACHE_DIR", "/elsewhere")  # the user's choice wins
     impc._numba_cache_dir()
     assert os.environ["NUMBA_CACHE_DIR"] == "/elsewhere"
+
+
+def test_kernels_are_filed_by_their_place_in_the_package(tmp_path: Path) -> None:
+    from impc.numba_cache import PackageCacheLocator
+
+    sub = PackageCacheLocator.get_suitable_cache_subpath
+    assert sub(str(ROOT / "control" / "ilqr" / "numba_model.py")) == "impc_control_ilqr"
+    assert sub(str(ROOT / "sim" / "rigid_body.py")) == "impc_sim"
+    outside = tmp_path / "k.py"
+    outside.write_text("def f():\n    return 1\n", encoding="utf-8")
+    assert PackageCacheLocator.from_function(lambda: 1, str(outside)) is None
+
+
+_PROBE = (
+    "import impc, os; from impc.control.ilqr import numba_riccati as r; r.nanmax(1.0, 2.0); "
+    "s = r.nanmax.stats; print(impc.__file__, sum(s.cache_hits.values()), "
+    "sum(s.cache_misses.values()), os.environ['NUMBA_CACHE_DIR'])"
+)
+
+
+def test_a_second_clone_of_the_same_sources_loads_the_compiled_kernels(tmp_path: Path) -> None:
+    """Two copies of the package at different paths, one cache home: the second compiles
+    nothing; a copy with an edited kernel module gets a folder of its own."""
+    import shutil
+    import subprocess
+    import sys
+
+    env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_CACHE")}
+    env["XDG_CACHE_HOME"] = str(tmp_path / "cache")
+    runs = []
+    for name in ("a", "b", "edited"):
+        clone = tmp_path / name
+        shutil.copytree(ROOT, clone / "impc", ignore=shutil.ignore_patterns("__pycache__"))
+        if name == "edited":
+            with (clone / "impc" / "control" / "ilqr" / "numba_riccati.py").open("a") as f:
+                f.write("\n# an edit\n")
+        out = subprocess.run(
+            [sys.executable, "-c", _PROBE], cwd=clone, env=env | {"PYTHONPATH": str(clone)},
+            capture_output=True, text=True, check=True, timeout=300,
+        ).stdout.split()  # fmt: skip
+        assert Path(out[0]).is_relative_to(clone), out  # the copy ran, not the installed one
+        runs.append((int(out[1]), int(out[2]), out[3]))
+    (hits_a, misses_a, dir_a), (hits_b, misses_b, dir_b), (hits_e, misses_e, dir_e) = runs
+    assert (hits_a, misses_a) == (0, 1)  # compiled and saved
+    assert (hits_b, misses_b, dir_b) == (1, 0, dir_a)  # loaded what a compiled
+    assert (hits_e, misses_e) == (0, 1)
+    assert dir_e != dir_a
