@@ -36,9 +36,11 @@ from impc.control.ilqr.numba_backend import PARALLEL_MIN_BATCH, compact_problem,
 from impc.control.ilqr.numba_curvature import rk4_curvature, workspaces
 from impc.control.ilqr.numba_model import JAC_ROWS, rk4_vjp
 from impc.control.ilqr.numba_riccati import WORK_ROWS, lqr_fixed_side
+from impc.control.memo import LastCall
 from impc.control.problem import OCPData, OCPStatic, Problem
 
 NX, NU, NV = 12, 4, 16
+_inverse = LastCall(torch.linalg.inv)  # M⁻¹: the same mixer at every backward
 EPS_CS = 1e-30  # complex step: Im f(x + iε d) / ε = f'(x) d to rounding
 _LIVE = (3, 4, 5, 9, 10, 11, 12, 13, 14, 15)  # ν columns F depends on non-linearly
 Body = tuple[float, F64, F64, float, float]
@@ -325,7 +327,7 @@ def implicit_vjp_numba(
         else:
             Ca = (C @ a.unsqueeze(-1)).squeeze(-1)
         out[5] = -Ca[..., :NX] if needs[5] else None
-        out[6] = -(Ca[..., NX:] @ torch.linalg.inv(M)) if needs[6] else None
+        out[6] = -(Ca[..., NX:] @ _inverse(M)) if needs[6] else None
     if needs[7]:
         dN = x[-1] - data.x_ref_N.detach()
         G = aN.unsqueeze(-1) * dN.unsqueeze(-2)
