@@ -6,8 +6,9 @@ uses numba's threads, one per core by default, for B >= ``PARALLEL_MIN_BATCH``).
 
 * impc: forward cold (no warm start, median of 5), forward warm (median over a closed loop
   of ``--steps`` steps, warm-started from the shifted previous solution; B = 512 uses
-  ``--steps-512``), backward (IMPLICIT gradient of ‖x₁‖² w.r.t. mass and inertia, median of
-  5) at B = 1, 32, 512, for ``backend="auto"`` (numba solve and numba adjoint) and
+  ``--steps-512``), backward (IMPLICIT gradient of ‖x₁‖² w.r.t. mass and inertia after a cold
+  solve, median of 20; 5 at B = 512; after one untimed backward, which loads the adjoint's
+  kernels: ~25 ms) at B = 1, 32, 512, for ``backend="auto"`` (numba solve and numba adjoint) and
   ``"torch"``; the ratio backward / warm forward of the same batch (issue 18's bar: <= 2).
 * PyPose ``pp.module.MPC`` (0.9.5): B = 1, unconstrained (it has no box constraints), no
   terminal cost, 10 iLQR steps (its ``ReduceToBason``), autograd Jacobians: a few reps.
@@ -64,8 +65,11 @@ def _timed(fn: Callable[[], Any]) -> tuple[float, Any]:
     return (time.perf_counter() - t) * 1e3, out
 
 
-def bench_ours(B: int, backend: str, steps: int, reps: int = 5) -> dict[str, float]:
-    """Cold, warm (closed loop) and backward ms of our MPC at batch B."""
+def bench_ours(
+    B: int, backend: str, steps: int, reps: int = 5, bwd_reps: int = 5
+) -> dict[str, float]:
+    """Cold, warm (closed loop) and backward ms of our MPC at batch B (medians of ``reps``
+    cold solves and ``bwd_reps`` backwards, after an untimed one)."""
     m, J = _truth()
     mpc = MPC(VEH, MPCConfig(backend=backend))  # type: ignore[arg-type]
     with torch.no_grad():
@@ -84,11 +88,13 @@ def bench_ours(B: int, backend: str, steps: int, reps: int = 5) -> dict[str, flo
         warm.append(ms)
         its.append(sol.iterations)
     bwd = []
-    for _ in range(reps):
+    for i in range(bwd_reps + 1):  # the first loads the adjoint's kernels: untimed
         mpc.reset()
         mg, Jg = m.clone().requires_grad_(True), J.clone().requires_grad_(True)
         loss = mpc(_start(B), mg, Jg).x[:, 1].square().sum()
-        bwd.append(_timed(loss.backward)[0])
+        ms = _timed(loss.backward)[0]
+        if i:
+            bwd.append(ms)
     return {
         "cold": statistics.median(cold),
         "warm": statistics.median(warm),
@@ -209,7 +215,8 @@ def main() -> None:
     rows: dict[tuple[str, int], dict[str, float]] = {}
     for backend in args.backends.split(","):
         for B in (1, 32, 512):
-            rows[backend, B] = bench_ours(B, backend, steps[B], 5 if B < 512 else 3)
+            reps, bwd_reps = (5, 20) if B < 512 else (3, 5)
+            rows[backend, B] = bench_ours(B, backend, steps[B], reps, bwd_reps)
     pp_r: dict[str, float] | None = None
     notes: list[str] = []
     lk: dict[int, dict[str, float]] = {}
