@@ -37,14 +37,11 @@ class HoverPack:
         mass_kg: the mass the problem was built from, as the caller passed it.
         inertia_kgm2: the inertia, as passed.
         config: the module's config (compared by identity, as its constants are).
-        mix: (4, 4) M of the problem (u = M v).
-        mixer_inverse: (4, 4) the inverse of the vehicle's mixer.
     """
 
     def __init__(
-        self, packed: Packed, mass_kg: Tensor, inertia_kgm2: Tensor, config: object,
-        mix: Tensor, mixer_inverse: Tensor,
-    ) -> None:  # fmt: skip
+        self, packed: Packed, mass_kg: Tensor, inertia_kgm2: Tensor, config: object
+    ) -> None:
         bodies = tuple(np.array(a) if isinstance(a, np.ndarray) else a for a in packed.bodies)
         self.packed = Packed(
             tuple(np.array(a) for a in packed.data),  # type: ignore[arg-type]
@@ -54,7 +51,6 @@ class HoverPack:
         self._mass = mass_kg.detach().clone()
         self._inertia = inertia_kgm2.detach().clone()
         self._config = config
-        self.mix, self.mixer_inverse = mix, mixer_inverse
 
     @property
     def batch(self) -> int:
@@ -71,10 +67,8 @@ class HoverPack:
             and _same(inertia_kgm2, self._inertia)
         )
 
-    def solve(self, x_init: Tensor, v_prev: Tensor) -> SolveResult:
-        """Solve from ``x_init`` (B, 12), warm-started from ``v_prev`` (N, B, 4) shifted.
-
-        The shift is ``MPC``'s: one step ahead, the last control repeated.
+    def solve(self, x_init: Tensor, v_init: Tensor) -> SolveResult:
+        """Solve from ``x_init`` (B, 12), warm-started from ``v_init`` (N, B, 4).
 
         Raises:
             ValueError: ``x_init`` holds a non-finite value (the module's message).
@@ -82,13 +76,11 @@ class HoverPack:
         x_np: F64 = x_init.detach().numpy()
         if not np.isfinite(x_np).all():
             raise ValueError("x_init: contains non-finite values")
-        x0, nu_ref, x_ref_N, v_init = (self.packed.data[i] for i in (0, 3, 6, 10))
+        x0, nu_ref, x_ref_N, v0 = (self.packed.data[i] for i in (0, 3, 6, 10))
         x0[...] = x_np
         nu_ref[:, :, 0:3] = x_np[:, None, 0:3]  # the hover reference holds the position
         x_ref_N[:, 0:3] = x_np[:, 0:3]
-        v = v_prev.detach().numpy()  # (N, B, 4) -> v_init (B, N, 4)
-        v_init[:, :-1] = v[1:].transpose(1, 0, 2)
-        v_init[:, -1] = v[-1]
+        v0[...] = v_init.detach().numpy().transpose(1, 0, 2)  # (N, B, 4) -> (B, N, 4)
         return run_packed(self.packed)
 
 

@@ -250,39 +250,32 @@ class MPC(nn.Module):
             ImpcError: infeasible limits (hover thrust outside what the actuators deliver).
         """
         # x_init: (B, 12) -> solution x: (B, N+1, 12), u: (B, N, 4)
-        hover = all(a is None for a in (x_ref, u_ref, Q, p, Q_N, p_N))
-        packs = hover and self._packs(x_init, mass_kg, inertia_kgm2)
-        hp, prev = self._hover, self._v_prev
-        if (
-            packs
-            and hp is not None
-            and prev is not None
-            and hp.fits(x_init, mass_kg, inertia_kgm2, self.config)
-            and prev.shape[1] == hp.batch
-        ):
-            res = hp.solve(x_init, prev)  # the problem of the last call, at the new state
-            M, Minv = hp.mix, hp.mixer_inverse
+        packs = all(a is None for a in (x_ref, u_ref, Q, p, Q_N, p_N)) and self._packs(
+            x_init, mass_kg, inertia_kgm2
+        )
+        res = self._packed_solve(x_init, mass_kg, inertia_kgm2) if packs else None
+        if res is not None:  # the last call's problem, at the new state
+            k = self._constants_for(x_init.shape[0], x_init.dtype, x_init.device)
             x, v = res.x, res.v
         else:
             data, static, k = self.prepare(
                 x_init, mass_kg, inertia_kgm2, x_ref, u_ref, Q, p, Q_N, p_N
             )
-            M, Minv = static.mix, k.mixer_inverse
             v_init = self._initial_guess(data, static)
             if packs:  # numba_solve, keeping the packed problem for the next call
-                self._hover = hp = HoverPack(
+                self._hover = HoverPack(
                     pack(compact_problem(data, static), v_init, self.config.solver),
-                    mass_kg, inertia_kgm2, self.config, M, Minv,
+                    mass_kg, inertia_kgm2, self.config,
                 )  # fmt: skip
-                res = run_packed(hp.packed)
+                res = run_packed(self._hover.packed)
                 x, v = res.x, res.v
             else:
-                x, v, res = self._solve(data, static, v_init)
+                x, v, res = self._solve(data, static, v_init)  # x, v carry the gradients
         self.last_result = res
         if self.config.warm_start:
             self._v_prev = res.v.detach()
-        u = to_wrench(v, M)
-        f = to_wrench(u, Minv)
+        u = to_wrench(v, k.mix)  # k.mix is the problem's M (prepare builds static from k)
+        f = to_wrench(u, k.mixer_inverse)
         return MPCSolution(
             x.transpose(0, 1), u.transpose(0, 1), f.transpose(0, 1), res.cost, res.converged,
             res.iterations,
@@ -333,12 +326,30 @@ class MPC(nn.Module):
                 f"limits ({self.config.limits}) deliver; hover is infeasible"
             )
 
+    def _warm_start(self, B: int, dtype: torch.dtype) -> Tensor | None:
+        """(N, B, 4) the previous solution shifted one step, the last control repeated;
+        None without one of this batch size (or with warm starts off)."""
+        prev = self._v_prev
+        if self.config.warm_start and prev is not None and prev.shape[1] == B:
+            return torch.cat((prev[1:], prev[-1:]), 0).to(dtype)
+        return None
+
+    def _packed_solve(
+        self, x_init: Tensor, mass_kg: Tensor, inertia_kgm2: Tensor
+    ) -> SolveResult | None:
+        """The solve of the last packed problem at ``x_init``, warm-started; None where this
+        call builds another problem or has no warm start."""
+        hp = self._hover
+        if hp is None or not hp.fits(x_init, mass_kg, inertia_kgm2, self.config):
+            return None
+        v_init = self._warm_start(x_init.shape[0], x_init.dtype)
+        return None if v_init is None else hp.solve(x_init, v_init)
+
     def _initial_guess(self, data: OCPData, static: OCPStatic) -> Tensor:
         # -> (N, B, 4)
-        prev = self._v_prev
-        B = data.x_init.shape[0]
-        if self.config.warm_start and prev is not None and prev.shape[1] == B:
-            return torch.cat((prev[1:], prev[-1:]), 0).to(data.x_init.dtype)
+        warm = self._warm_start(data.x_init.shape[0], data.x_init.dtype)
+        if warm is not None:
+            return warm
         v_ref = torch.linalg.solve(static.mix, data.u_ref.detach().unsqueeze(-1)).squeeze(-1)
         out: Tensor = v_ref.transpose(0, 1).contiguous()
         return out
