@@ -98,3 +98,19 @@ def test_a_second_clone_of_the_same_sources_loads_the_compiled_kernels(tmp_path:
     assert (hits_b, misses_b, dir_b) == (1, 0, dir_a)  # loaded what a compiled
     assert (hits_e, misses_e) == (0, 1)
     assert dir_e != dir_a
+
+
+def test_numba_s_own_locators_follow_ours_unchanged(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    """The locator list names numba's defaults after ours: a numba that changed them would
+    otherwise lose one silently."""
+    from numba.core.caching import CacheImpl
+
+    for var in ("NUMBA_CACHE_DIR", "NUMBA_CACHE_LOCATOR_CLASSES"):
+        monkeypatch.delenv(var, raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    impc._numba_cache_dir()
+    names = os.environ["NUMBA_CACHE_LOCATOR_CLASSES"].split(",")
+    assert names[0] == "impc.numba_cache.PackageCacheLocator"
+    assert names[1:] == [k.__name__ for k in CacheImpl._locator_classes]
