@@ -20,19 +20,23 @@ extra Riccati pass gives :math:`w = (\delta\nu, \delta\lambda)`. Then
 F_v\delta v_k) + \delta\lambda_{k+1}^\top F(\nu_k) + \delta\lambda_0^\top x_{init}` with
 :math:`z^*, w` held constant. Saved tensors: the solution and the problem data, O(N·B),
 independent of the iteration count.
+
+Away from a minimum (an iteration cap, a solve that stopped early) the exact Hessian can be
+indefinite on the free controls; the adjoint LQR then has no solution and that problem's
+gradients are NaN (both backends), never numbers from a failed factorisation.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from typing import Any
 
 import torch
 from torch import Tensor
 
-from impc.control.ilqr.numba_adjoint import implicit_vjp_numba
-from impc.control.ilqr.numba_backend import compact_problem, numba_solve
-from impc.control.ilqr.numba_backend import solve as numba_backend_solve
+from impc.control.ilqr.numba_adjoint import Solved, implicit_vjp_numba
+from impc.control.ilqr.numba_backend import compact_problem, numba_solve, pack, run_kernel
 from impc.control.ilqr.result import SolveResult
 from impc.control.ilqr.riccati import backward_pass
 from impc.control.ilqr.torch_backend import linearise
@@ -138,8 +142,12 @@ def implicit_vjp(
         grads = torch.autograd.grad(S, wanted, allow_unused=True) if wanted else ()
     out: list[Tensor | None] = []
     it = iter(grads)
+    failed = ~gains.ok  # the adjoint LQR had no positive-definite free Q_vv: no gradient
     for n in needs:
-        out.append(next(it) if n else None)
+        grad = next(it) if n else None
+        if grad is not None and bool(failed.any()):
+            grad = grad.masked_fill(failed.view(-1, *([1] * (grad.dim() - 1))), math.nan)
+        out.append(grad)
     return tuple(out)
 
 
@@ -166,10 +174,12 @@ class ImplicitMPC(torch.autograd.Function):
         *fields: Tensor,
     ) -> tuple[Tensor, Tensor]:
         data = OCPData(*fields)
-        ctx.problem = None
-        if solver is numba_solve:  # keep the solve's problem for the numba adjoint
+        ctx.problem = ctx.solved = None
+        if solver is numba_solve:  # keep the solve's problem and arrays for the numba adjoint
             ctx.problem = compact_problem(data, static)
-            res = numba_backend_solve(ctx.problem, v_init, config)
+            packed = pack(ctx.problem, v_init, config)
+            res, kernel = run_kernel(packed, keep_jacobians=True)
+            ctx.solved = Solved(packed, kernel)
         else:
             res = solver(data, static, v_init, config)
         info["result"] = res
@@ -185,7 +195,7 @@ class ImplicitMPC(torch.autograd.Function):
         if ctx.problem is not None:
             grads = implicit_vjp_numba(
                 data, ctx.static, x, v, side, grad_x, grad_v, ctx.exact_hessian, needs,
-                ctx.problem,
+                ctx.problem, ctx.solved,
             )  # fmt: skip
         else:
             grads = implicit_vjp(

@@ -25,14 +25,23 @@ The cost fields' terms are linear in the data and are written out in torch
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 import numpy.typing as npt
 import torch
 from numba import njit, prange
 from torch import Tensor
 
-from impc.arrays import F64, I8
-from impc.control.ilqr.numba_backend import PARALLEL_MIN_BATCH, compact_problem, linearise_path
+from impc.arrays import F64, I8, Mask
+from impc.control.ilqr.numba_backend import (
+    PARALLEL_MIN_BATCH,
+    KernelSolution,
+    Packed,
+    compact_problem,
+    linearise_path,
+    problem_arrays,
+)
 from impc.control.ilqr.numba_curvature import rk4_curvature, workspaces
 from impc.control.ilqr.numba_model import JAC_ROWS, rk4_vjp
 from impc.control.ilqr.numba_riccati import WORK_ROWS, lqr_fixed_side
@@ -65,7 +74,7 @@ def _cs_vjp(
 @njit(cache=True, error_model="numpy")
 def adjoint_one(
     x: F64, v: F64, side: I8, C: F64, c: F64, nu_ref: F64, C_N: F64, c_N: F64, x_ref_N: F64,
-    mix: F64, body: Body, grad_x: F64, grad_v: F64, exact: bool,
+    mix: F64, body: Body, grad_x: F64, grad_v: F64, exact: bool, Fxv: F64, fresh: bool,
     dnu: F64, dlam: F64, theta: F64,
 ) -> bool:  # fmt: skip
     """The implicit backward of one problem (module docstring).
@@ -76,20 +85,21 @@ def adjoint_one(
         mix: (4, 4) M; body: (1/m, J, J⁻¹, g, dt).
         grad_x: (N+1, 12), grad_v: (N, 4) incoming gradients.
         exact: add the dynamics curvature to the adjoint LQR's Hessians.
+        Fxv: (N, 12, 16) ``[F_x | F_v]`` along (x, v) where ``fresh`` (the solve's last
+            linearisation), else scratch that this writes it into.
         dnu: (N+1, 16) out: ``[δx_k; δv_k]`` (row N: δx_N, zeros).
         dlam: (N+1, 12) out: δλ_0..δλ_N.
         theta: (10,) out: ``w^T ∂R/∂θ`` for m and J (row-major).
 
     Returns:
-        False where the adjoint LQR's Q_vv was not positive definite on the free set.
+        False where the adjoint LQR's Q_vv was not positive definite on the free set
+        (possible with ``exact`` away from a minimum); the outputs are then NaN.
     """
     N = v.shape[0]
     ts = 1 if C.shape[0] > 1 else 0
-    Fxv = np.empty((N, NX, NV))
-    Fxu = np.empty((NX, NV))
     u = np.empty((N, NU))
-    jw = np.empty((JAC_ROWS, NV))
-    linearise_path(x, v, mix, body, Fxv, Fxu, u[0], jw)
+    if not fresh:
+        linearise_path(x, v, mix, body, Fxv, np.empty((NX, NV)), u[0], np.empty((JAC_ROWS, NV)))
     for t in range(N):
         for i in range(NU):
             u[t, i] = (
@@ -168,7 +178,11 @@ def adjoint_one(
     k = np.empty((N, NU))
     w = np.empty((WORK_ROWS, NV))
     free = np.ones(NU, dtype=np.bool_)
-    ok = lqr_fixed_side(H, gin, C_N, grad_x[N], Fxv, side, K, k, w, free)
+    if not lqr_fixed_side(H, gin, C_N, grad_x[N], Fxv, side, K, k, w, free):
+        dnu[:, :] = np.nan  # no gradient at this point: NaN, never uninitialised gains
+        dlam[:, :] = np.nan
+        theta[:] = np.nan
+        return False
     # forward sweep: δx_0 = 0, δv_k = k_k + K_k δx_k, δx_{k+1} = F_x δx_k + F_v δv_k
     dnu[:, :] = 0.0
     for t in range(N):
@@ -209,71 +223,79 @@ def adjoint_one(
         theta[0] += G[1, 4].imag / EPS_CS
         for i in range(9):
             theta[1 + i] += G[2, i].imag / EPS_CS
-    return ok
+    return True
 
 
-Data = tuple[F64, F64, I8, F64, F64, F64, F64, F64, F64, F64, F64, F64]
-# (x, v, side, C, c, nu_ref, C_N, c_N, x_ref_N, mix, grad_x, grad_v): the problem's
-# C (N|1, B|1, 16, 16) and the trajectories time-major, as the torch side holds them
+Data = tuple[F64, F64, I8, F64, F64, F64, F64, F64, F64, F64, F64, F64, F64, Mask]
+# (x, v, side, C, c, nu_ref, C_N, c_N, x_ref_N, mix, grad_x, grad_v, Fxv, fresh), batch-major
+# as the solve's kernel holds them (C (B|1, N|1, 16, 16)); Fxv (B, N, 12, 16) and fresh (B,)
+# are the solve's linearisations (:class:`.numba_backend.KernelSolution`), or length 0
 Bodies = tuple[F64, F64, F64, float, float]
-Out = tuple[F64, F64, F64, npt.NDArray[np.bool_]]  # (dnu, dlam, theta, ok), batch-major
+Out = tuple[F64, F64, F64, Mask]  # (dnu, dlam, theta, ok), batch-major
 
 
 @njit(cache=True, error_model="numpy")
 def _adjoint_problem(b: int, data: Data, bodies: Bodies, exact: bool, out: Out) -> None:
-    x, v, side, C, c, nu_ref, C_N, c_N, x_ref_N, mix, grad_x, grad_v = data
+    x, v, side, C, c, nu_ref, C_N, c_N, x_ref_N, mix, grad_x, grad_v, fxv, fresh = data
     inv_mass, J, Jinv, g, h = bodies
     dnu, dlam, theta, ok = out
-    bs = 1 if C.shape[1] > 1 else 0
+    bs = 1 if C.shape[0] > 1 else 0
+    given = fresh.shape[0] > 0 and fresh[b]
+    Fxv = fxv[b] if given else np.empty((v.shape[1], NX, NV))
     ok[b] = adjoint_one(
-        x[:, b], v[:, b], side[:, b], C[:, b * bs], c[:, b], nu_ref[:, b], C_N[b], c_N[b],
-        x_ref_N[b], mix, (inv_mass[b], J[b], Jinv[b], g, h), grad_x[:, b], grad_v[:, b],
-        exact, dnu[b], dlam[b], theta[b],
+        x[b], v[b], side[b], C[b * bs], c[b], nu_ref[b], C_N[b], c_N[b], x_ref_N[b], mix,
+        (inv_mass[b], J[b], Jinv[b], g, h), grad_x[b], grad_v[b], exact, Fxv, given,
+        dnu[b], dlam[b], theta[b],
     )  # fmt: skip
 
 
 @njit(cache=True, error_model="numpy")
 def _adjoint_serial(data: Data, bodies: Bodies, exact: bool, out: Out) -> None:
-    for b in range(data[0].shape[1]):
+    for b in range(data[0].shape[0]):
         _adjoint_problem(b, data, bodies, exact, out)
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
 def _adjoint_parallel(data: Data, bodies: Bodies, exact: bool, out: Out) -> None:
-    for b in prange(data[0].shape[1]):
+    for b in prange(data[0].shape[0]):
         _adjoint_problem(b, data, bodies, exact, out)
 
 
-def _np(t: Tensor) -> F64:
-    out: F64 = t.detach().contiguous().numpy()
+def _batch_major(t: Tensor) -> F64:
+    """A time-major (T, B, ...) tensor as a batch-major numpy array (float64 or int8)."""
+    out: F64 = t.detach().transpose(0, 1).contiguous().numpy()
     return out
 
 
-def _i8(t: Tensor) -> I8:
-    out: I8 = t.detach().contiguous().numpy()
-    return out
+class Solved(NamedTuple):
+    """The solve's packed problem and kernel solution, which the adjoint reads as they are."""
+
+    packed: Packed
+    kernel: KernelSolution
 
 
 def adjoint_arrays(
     problem: Problem, x: Tensor, v: Tensor, side: Tensor, grad_x: Tensor, grad_v: Tensor,
-    exact_hessian: bool,
+    exact_hessian: bool, solved: Solved | None = None,
 ) -> tuple[Tensor, Tensor, Tensor]:  # fmt: skip
     """Run the kernels on a batch: ``(dnu (B, N+1, 16), dlam (B, N+1, 12), theta (B, 10))``.
 
     ``problem`` from :func:`.numba_backend.compact_problem`; the rest time-major as in
-    :func:`impc.control.gradients.implicit_vjp`.
+    :func:`impc.control.gradients.implicit_vjp`. With ``solved`` (the numba solve of this
+    problem that gave x, v and side) its arrays are used instead of converting the tensors
+    again, and its last linearisation where it is the solution's.
     """
     N, Bn = v.shape[0], v.shape[1]
-    body = problem.body
-    data = (
-        _np(x), _np(v), _i8(side), _np(problem.C), _np(problem.c), _np(problem.nu_ref),
-        _np(problem.C_N), _np(problem.c_N), _np(problem.x_ref_N), _np(problem.mix),
-        _np(grad_x), _np(grad_v),
-    )  # fmt: skip
-    bodies = (
-        _np(body.inv_mass), _np(body.inertia), _np(body.inertia_inv), float(body.gravity_m_s2),
-        float(body.dt_s),
-    )  # fmt: skip
+    if solved is None:
+        arrays, bodies = problem_arrays(problem)
+        side_b: I8 = _batch_major(side)  # type: ignore[assignment]
+        sol = (_batch_major(x), _batch_major(v), side_b)
+        jac = (np.empty((0, N, NX, NV)), np.zeros(0, dtype=np.bool_))
+    else:
+        arrays, bodies = solved.packed.data[1:8], solved.packed.bodies
+        k = solved.kernel
+        sol, jac = (k.x, k.v, k.side), (k.Fxv, k.fresh)
+    data = (*sol, *arrays, _batch_major(grad_x), _batch_major(grad_v), *jac)
     dnu = np.empty((Bn, N + 1, NV))
     dlam = np.empty((Bn, N + 1, NX))
     theta = np.empty((Bn, 10))
@@ -286,12 +308,13 @@ def adjoint_arrays(
 def implicit_vjp_numba(
     data: OCPData, static: OCPStatic, x: Tensor, v: Tensor, side: Tensor, grad_x: Tensor,
     grad_v: Tensor, exact_hessian: bool, needs: tuple[bool, ...],
-    problem: Problem | None = None,
+    problem: Problem | None = None, solved: Solved | None = None,
 ) -> tuple[Tensor | None, ...]:  # fmt: skip
     r""":func:`impc.control.gradients.implicit_vjp` (same arguments, float64 CPU) in numba.
 
     ``problem``: the solve's :func:`.numba_backend.compact_problem` of ``data`` (built here
-    when None). The kernels give δν, δλ and the mass/inertia terms; the cost fields' terms
+    when None); ``solved``: that solve's arrays (:func:`adjoint_arrays`). The kernels give
+    δν, δλ and the mass/inertia terms; the cost fields' terms
     of :math:`w^\top\partial R/\partial\theta` are linear in the data and written out
     here (with :math:`a = \delta\nu`, :math:`d = \nu - \nu^{ref}`, T = blkdiag(I, M):
     ∂/∂p = T a, ∂/∂ν^{ref} = −C a, ∂/∂Q = (Ta)(Td)ᵀ + (Td)(Ta)ᵀ, likewise terminal).
@@ -299,7 +322,7 @@ def implicit_vjp_numba(
     N = v.shape[0]
     if problem is None:
         problem = compact_problem(data, static)
-    dnu, dlam, theta = adjoint_arrays(problem, x, v, side, grad_x, grad_v, exact_hessian)
+    dnu, dlam, theta = adjoint_arrays(problem, x, v, side, grad_x, grad_v, exact_hessian, solved)
     Bn = dnu.shape[0]
     a = dnu[:, :N]  # (B, N, 16)
     aN = dnu[:, N, :NX]  # (B, 12)
@@ -339,4 +362,4 @@ def implicit_vjp_numba(
     return tuple(out)
 
 
-__all__ = ["EPS_CS", "adjoint_arrays", "adjoint_one", "implicit_vjp_numba"]
+__all__ = ["EPS_CS", "Solved", "adjoint_arrays", "adjoint_one", "implicit_vjp_numba"]

@@ -20,8 +20,6 @@ reference).
 
 from __future__ import annotations
 
-from typing import NamedTuple
-
 import numpy as np
 import numpy.typing as npt
 import torch
@@ -31,21 +29,28 @@ from torch import Tensor
 from impc.arrays import F64, I8
 from impc.control.ilqr import numba_settings as ks
 from impc.control.ilqr.numba_model import JAC_ROWS, step, step_jacobians
+from impc.control.ilqr.numba_pack import (
+    Bodies,
+    Data,
+    KernelSolution,
+    Packed,
+    Params,
+    compact_problem,
+    pack,
+    problem_arrays,
+)
 from impc.control.ilqr.numba_riccati import WORK_ROWS, backward, nanmax
 from impc.control.ilqr.result import SolveResult
-from impc.control.problem import OCPData, OCPStatic, Problem, build_problem
+from impc.control.problem import OCPData, OCPStatic, Problem
 from impc.control.settings import ILQRConfig
 
 NX, NU, NV = 12, 4, 16
 Body = tuple[float, F64, F64, float, float]  # (1/m, J, J⁻¹, g, dt)
-# Kernel arguments of a batch (all batch-major): the problem data, the bodies, the packed
-# settings (numba_settings.pack_settings) and the outputs.
-Data = tuple[F64, F64, F64, F64, F64, F64, F64, F64, F64, F64, F64]
-# (x_init, C, c, nu_ref, C_N, c_N, x_ref_N, mix, lower, upper, v_init)
-Bodies = tuple[F64, F64, F64, float, float]  # (1/m (B,), J, J⁻¹, g, dt)
-Params = tuple[F64, F64, F64]  # (scalars, alphas, qp_steps)
-Out = tuple[F64, F64, I8, F64, npt.NDArray[np.bool_], npt.NDArray[np.int64]]
-# (x, v, side, cost, converged, iterations)
+Out = tuple[
+    F64, F64, I8, F64, npt.NDArray[np.bool_], npt.NDArray[np.int64], F64, npt.NDArray[np.bool_]
+]
+# (x, v, side, cost, converged, iterations, Fxv, fresh): Fxv (B, N, 12, 16) and fresh (B,)
+# are kept for the adjoint (:class:`KernelSolution`), or have length 0 along B
 # Smallest batch solved on several threads: below it, waking the threads (tens of µs,
 # far more on a loaded machine) costs more than they save. Warm closed-loop calls on 2 idle
 # cores (2026-12-21): B = 2 serial 0.92 ms vs threaded 0.85; B = 4 1.62 vs 1.12-1.32 (the
@@ -145,15 +150,17 @@ def linearise_path(
 def _solve_one(
     x_init: F64, C: F64, c: F64, nu_ref: F64, C_N: F64, c_N: F64, x_ref_N: F64, mix: F64,
     lower: F64, upper: F64, body: Body, v_init: F64, params: Params,
-    x: F64, v: F64, side: I8,
-) -> tuple[float, bool, int]:  # fmt: skip
+    x: F64, v: F64, side: I8, Fxv: F64,
+) -> tuple[float, bool, int, bool]:  # fmt: skip
     """:func:`ilqr.torch_backend.solve` for one problem; writes x (N+1, 12), v (N, 4), side.
 
     ``params`` = (scalars, alphas, qp_steps) of :func:`numba_settings.pack_settings`; the
-    alphas are (1, fallback step lengths...).
+    alphas are (1, fallback step lengths...). ``Fxv`` (N, 12, 16) is the linearisation's
+    scratch; it ends as ``[F_x | F_v]`` along the returned (x, v) where the solve stopped
+    at its convergence test (the last flag).
 
     Returns:
-        ``(cost, converged, iterations)``.
+        ``(cost, converged, iterations, Fxv is the returned solution's)``.
     """
     settings, alphas, qp_steps = params
     N = nu_ref.shape[0]
@@ -161,7 +168,6 @@ def _solve_one(
     reg, reg_min, reg_max = settings[ks.REG_INIT], settings[ks.REG_MIN], settings[ks.REG_MAX]
     factor, armijo = settings[ks.REG_FACTOR], settings[ks.ARMIJO]
     noise_rel = settings[ks.ARMIJO_NOISE]
-    Fxv = np.empty((N, NX, NV))
     K = np.zeros((N, NU, NX))
     k = np.zeros((N, NU))
     kw = np.zeros((N, NU))
@@ -182,7 +188,7 @@ def _solve_one(
     _rollout(x_init, x, va, K, k, 1.0, False, box, body, x, v, u, sw)
     cost = _cost(C, c, nu_ref, C_N, c_N, x_ref_N, x, v, dd)
     Ja = cost
-    active, converged, use_warm, it = True, False, False, 0
+    active, converged, use_warm, it, fresh = True, False, False, 0, False
     while it < max_it:
         linearise_path(x, v, mix, body, Fxv, Fxu, u, jw)
         ok, dV1, dV2 = backward(
@@ -196,6 +202,7 @@ def _solve_one(
         if active and ok and kmax <= tol:
             converged = True
         if converged or not active:
+            fresh = True  # Fxv is the linearisation at the (x, v) returned
             break
         it += 1
         accepted = False
@@ -218,7 +225,7 @@ def _solve_one(
         active = reg <= reg_max
         kw[:, :] = k
         use_warm = ok
-    return cost, converged, it
+    return cost, converged, it, fresh
 
 
 @njit(cache=True, error_model="numpy")
@@ -226,14 +233,18 @@ def _solve_problem(b: int, data: Data, bodies: Bodies, params: Params, out: Out)
     """Solve problem ``b`` of the batch into its rows of the outputs (all batch-major)."""
     x_init, C, c, nu_ref, C_N, c_N, x_ref_N, mix, lower, upper, v_init = data
     inv_mass, J, Jinv, g, h = bodies
-    x_out, v_out, side_out, cost_out, conv_out, it_out = out
+    x_out, v_out, side_out, cost_out, conv_out, it_out, fxv_out, fresh_out = out
     bs = 1 if C.shape[0] > 1 else 0
-    cost, conv, it = _solve_one(
+    N = nu_ref.shape[1]
+    Fxv = fxv_out[b] if fxv_out.shape[0] > 0 else np.empty((N, NX, NV))
+    cost, conv, it, fresh = _solve_one(
         x_init[b], C[b * bs], c[b], nu_ref[b], C_N[b], c_N[b], x_ref_N[b], mix, lower[b],
         upper[b], (inv_mass[b], J[b], Jinv[b], g, h), v_init[b], params,
-        x_out[b], v_out[b], side_out[b],
+        x_out[b], v_out[b], side_out[b], Fxv,
     )  # fmt: skip
     cost_out[b], conv_out[b], it_out[b] = cost, conv, it
+    if fresh_out.shape[0] > 0:
+        fresh_out[b] = fresh
 
 
 @njit(cache=True, error_model="numpy")
@@ -254,78 +265,39 @@ def _solve_parallel(data: Data, bodies: Bodies, params: Params, out: Out) -> Non
         _solve_problem(b, data, bodies, params, out)
 
 
-def _np(t: Tensor) -> F64:
-    out: F64 = t.detach().contiguous().numpy()
-    return out
-
-
 def _time_major(a: npt.NDArray[np.generic]) -> Tensor:
     """(B, T, n) kernel output as the (T, B, n) contiguous tensor the torch solver returns."""
     return torch.from_numpy(a).transpose(0, 1).contiguous()
 
 
-def compact_problem(data: OCPData, static: OCPStatic) -> Problem:
-    """:func:`build_problem` keeping a broadcast stage weight broadcast.
+def run_kernel(packed: Packed, keep_jacobians: bool = False) -> tuple[SolveResult, KernelSolution]:
+    """Solve a packed batch (the serial kernel below ``PARALLEL_MIN_BATCH``, else threaded).
 
-    ``MPC.forward`` expands one (16, 16) weight to (B, N, 16, 16); building C from the
-    expanded view would form B·N identical products and copy them into the kernel. Here a
-    batch or time axis of ``data.Q`` with stride 0 is cut to length 1, so the problem's ``C``
-    is (1|N, 1|B, 16, 16): valid input for :func:`solve` only.
+    Returns the :class:`SolveResult` and the kernel's own arrays; their ``Fxv`` and
+    ``fresh`` are filled when ``keep_jacobians`` (for the adjoint), else empty.
     """
-    Q = data.Q
-    for d in (0, 1):
-        if Q.shape[d] > 1 and Q.stride(d) == 0:
-            Q = Q.narrow(d, 0, 1)
-    return build_problem(data._replace(Q=Q), static)
-
-
-class Packed(NamedTuple):
-    """One batch as the kernel takes it (batch-major numpy arrays; see :data:`Data`)."""
-
-    data: Data
-    bodies: Bodies
-    params: Params
-
-
-def pack(problem: Problem, v_init: Tensor, config: ILQRConfig) -> Packed:
-    """The kernel's arguments for ``problem`` from ``v_init`` (N, B, 4) (views where it can).
-
-    Raises:
-        ValueError: the problem is not float64 on the CPU.
-    """
-    # v_init: (N, B, 4); problem tensors time-major, passed batch-major to the kernel
-    if v_init.dtype != torch.float64 or v_init.device.type != "cpu":
-        raise ValueError("the numba solver needs float64 tensors on the CPU")
-    body = problem.body
-    data = (
-        _np(problem.x_init), _np(problem.C.transpose(0, 1)), _np(problem.c.transpose(0, 1)),
-        _np(problem.nu_ref.transpose(0, 1)), _np(problem.C_N), _np(problem.c_N),
-        _np(problem.x_ref_N), _np(problem.mix), _np(problem.lower), _np(problem.upper),
-        _np(v_init.transpose(0, 1)),
-    )  # fmt: skip
-    bodies = (
-        _np(body.inv_mass), _np(body.inertia), _np(body.inertia_inv), float(body.gravity_m_s2),
-        float(body.dt_s),
-    )  # fmt: skip
-    packed = ks.pack_settings(config)
-    return Packed(data, bodies, (packed.scalars, packed.alphas, packed.qp_steps))
-
-
-def run_packed(packed: Packed) -> SolveResult:
-    """Solve a packed batch: the serial kernel below ``PARALLEL_MIN_BATCH``, else threaded."""
     Bn, N = packed.data[10].shape[0], packed.data[10].shape[1]
+    nk = Bn if keep_jacobians else 0
     x = np.empty((Bn, N + 1, NX))
     v = np.empty((Bn, N, NU))
     side = np.empty((Bn, N, NU), dtype=np.int8)
+    fxv = np.empty((nk, N, NX, NV))
+    fresh = np.zeros(nk, dtype=np.bool_)
     cost = np.empty(Bn)
     conv = np.empty(Bn, dtype=np.bool_)
     its = np.empty(Bn, dtype=np.int64)
     kernel = _solve_parallel if Bn >= PARALLEL_MIN_BATCH else _solve_serial
-    kernel(packed.data, packed.bodies, packed.params, (x, v, side, cost, conv, its))
-    return SolveResult(
+    kernel(packed.data, packed.bodies, packed.params, (x, v, side, cost, conv, its, fxv, fresh))
+    res = SolveResult(
         _time_major(x), _time_major(v), torch.from_numpy(cost), torch.from_numpy(conv),
         int(its.max()) if Bn else 0, _time_major(side), [],
     )  # fmt: skip
+    return res, KernelSolution(x, v, side, fxv, fresh)
+
+
+def run_packed(packed: Packed) -> SolveResult:
+    """Solve a packed batch: the serial kernel below ``PARALLEL_MIN_BATCH``, else threaded."""
+    return run_kernel(packed)[0]
 
 
 def solve(problem: Problem, v_init: Tensor, config: ILQRConfig) -> SolveResult:
@@ -353,11 +325,14 @@ def numba_solve(
 
 __all__ = [
     "PARALLEL_MIN_BATCH",
+    "KernelSolution",
     "Packed",
     "compact_problem",
     "linearise_path",
     "numba_solve",
     "pack",
+    "problem_arrays",
+    "run_kernel",
     "run_packed",
     "solve",
 ]
