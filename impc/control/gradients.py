@@ -22,8 +22,10 @@ F_v\delta v_k) + \delta\lambda_{k+1}^\top F(\nu_k) + \delta\lambda_0^\top x_{ini
 independent of the iteration count.
 
 Away from a minimum (an iteration cap, a solve that stopped early) the exact Hessian can be
-indefinite on the free controls; the adjoint LQR then has no solution and that problem's
-gradients are NaN (both backends), never numbers from a failed factorisation.
+indefinite on the free controls, and the adjoint LQR has no solution. Such a problem's
+adjoint drops the curvature (its Gauss–Newton gradient, what ``exact_hessian=False`` gives),
+in both backends; a problem whose Gauss–Newton LQR fails too gets NaN gradients, never
+numbers from a failed factorisation.
 """
 
 from __future__ import annotations
@@ -116,6 +118,9 @@ def implicit_vjp(
             H = H + dynamics_curvature(x[:-1], v, lam_next, static, data)
         gin = torch.cat((grad_x[:-1], grad_v), -1)
         gains = backward_pass(H, gin, problem.C_N, grad_x[-1], Fx, Fv, None, None, side, None)
+        if exact_hessian and not bool(gains.ok.all()):  # Gauss–Newton where H is indefinite
+            H = torch.where(gains.ok.view(1, -1, 1, 1), H, problem.C.expand_as(H))
+            gains = backward_pass(H, gin, problem.C_N, grad_x[-1], Fx, Fv, None, None, side, None)
         dx = [torch.zeros_like(x[0])]
         dv = []
         for t in range(N):

@@ -72,6 +72,16 @@ def _cs_vjp(
 
 
 @njit(cache=True, error_model="numpy")
+def _copy_weights(C: F64, H: F64) -> None:
+    """``H[t] = C[t]`` (C is (N, 16, 16), or (1, 16, 16) for every stage)."""
+    ts = 1 if C.shape[0] > 1 else 0
+    for t in range(H.shape[0]):
+        for i in range(NV):
+            for j in range(NV):
+                H[t, i, j] = C[t * ts, i, j]
+
+
+@njit(cache=True, error_model="numpy")
 def adjoint_one(
     x: F64, v: F64, side: I8, C: F64, c: F64, nu_ref: F64, C_N: F64, c_N: F64, x_ref_N: F64,
     mix: F64, body: Body, grad_x: F64, grad_v: F64, exact: bool, Fxv: F64, fresh: bool,
@@ -92,8 +102,10 @@ def adjoint_one(
         theta: (10,) out: ``w^T ∂R/∂θ`` for m and J (row-major).
 
     Returns:
-        False where the adjoint LQR's Q_vv was not positive definite on the free set
-        (possible with ``exact`` away from a minimum); the outputs are then NaN.
+        False where the adjoint LQR's Q_vv was not positive definite on the free set (the
+        outputs are then NaN). With ``exact``, away from a minimum the curvature can make it
+        indefinite; the problem's adjoint then drops the curvature (Gauss–Newton, as with
+        ``exact`` False), which always has a solution.
     """
     N = v.shape[0]
     ts = 1 if C.shape[0] > 1 else 0
@@ -134,10 +146,7 @@ def adjoint_one(
                 s += Fxv[t, r, i] * lam[t, r]
             lam[t - 1, i] = gs[t, i] + s
     H = np.empty((N, NV, NV))
-    for t in range(N):
-        for i in range(NV):
-            for j in range(NV):
-                H[t, i, j] = C[t * ts, i, j]
+    _copy_weights(C, H)
     G = np.empty((6, NX), dtype=np.complex128)
     W = np.empty((4, JAC_ROWS, NV), dtype=np.complex128)
     zx = np.empty(NX, dtype=np.complex128)
@@ -178,8 +187,12 @@ def adjoint_one(
     k = np.empty((N, NU))
     w = np.empty((WORK_ROWS, NV))
     free = np.ones(NU, dtype=np.bool_)
-    if not lqr_fixed_side(H, gin, C_N, grad_x[N], Fxv, side, K, k, w, free):
-        dnu[:, :] = np.nan  # no gradient at this point: NaN, never uninitialised gains
+    ok = lqr_fixed_side(H, gin, C_N, grad_x[N], Fxv, side, K, k, w, free)
+    if not ok and exact:  # indefinite on the free controls: this problem's Gauss–Newton adjoint
+        _copy_weights(C, H)
+        ok = lqr_fixed_side(H, gin, C_N, grad_x[N], Fxv, side, K, k, w, free)
+    if not ok:  # no gradient at this point: NaN, never gains left uninitialised
+        dnu[:, :] = np.nan
         dlam[:, :] = np.nan
         theta[:] = np.nan
         return False

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import pytest
 import torch
 
@@ -55,33 +53,34 @@ def test_the_solves_last_linearisation_gives_the_adjoints_own_bits(
     assert run_kernel(packed)[1].Fxv.shape[0] == 0  # nothing kept unless asked
 
 
-def test_no_adjoint_solution_gives_nan_in_both_backends_and_the_same_bits_twice(
+def test_where_the_exact_hessian_is_indefinite_the_adjoint_is_gauss_newton(
     vehicle: VehicleParams,
 ) -> None:
     """Stopped after two iterations, the exact Hessian of problems 2 and 4 is indefinite on
-    the free controls: their gradients are NaN (they were numbers read from uninitialised
-    gains), the others finite and the torch reference's."""
+    the free controls: their gradients are the Gauss–Newton ones (``exact_hessian=False``),
+    bit for bit in numba, the others the exact ones; the torch reference agrees, and a rerun
+    gives the same bits (they were read from uninitialised gains)."""
     x = _states(6, seed=1)
-    grads = []
-    for backend in ("numba", "numba", "torch"):
-        cfg = MPCConfig(backend=backend, warm_start=False, solver=ILQRConfig(max_iterations=2))
+    bad = torch.tensor([False, False, True, False, True, False])
+    grads = {}
+    for backend, exact, run in (
+        ("numba", True, 0), ("numba", True, 1), ("numba", False, 0), ("torch", True, 0),
+    ):  # fmt: skip
+        cfg = MPCConfig(
+            backend=backend, exact_hessian=exact, warm_start=False,
+            solver=ILQRConfig(max_iterations=2),
+        )  # fmt: skip
         mass = torch.full((6,), vehicle.mass_kg, dtype=F64, requires_grad=True)
         inertia = torch.tensor(vehicle.inertia_kgm2, dtype=F64).expand(6, 3, 3).clone()
         inertia.requires_grad_(True)
         MPC(vehicle, cfg)(x, mass, inertia).x.square().sum().backward()
         assert mass.grad is not None
         assert inertia.grad is not None
-        grads.append((mass.grad, inertia.grad))
-    (m_nb, J_nb), (m_again, J_again), (m_torch, J_torch) = grads
-    bad = torch.tensor([False, False, True, False, True, False])
-    for m, J in grads:
-        assert torch.equal(m.isnan(), bad)
-        assert torch.equal(J.isnan().flatten(1).all(1), bad)
-        assert bool(m[~bad].isfinite().all())
-        assert bool(J[~bad].isfinite().all())
-    assert torch.equal(m_nb.nan_to_num(), m_again.nan_to_num())
-    assert torch.equal(J_nb.nan_to_num(), J_again.nan_to_num())
-    for a, b in ((m_nb, m_torch), (J_nb, J_torch)):
-        rel = ((a - b)[~bad].abs().max() / b[~bad].abs().max()).item()
-        assert math.isfinite(rel)
-        assert rel <= 1e-10
+        assert bool(mass.grad.isfinite().all())
+        grads[backend, exact, run] = torch.cat((mass.grad[:, None], inertia.grad.flatten(1)), 1)
+    exact_nb, gauss_newton = grads["numba", True, 0], grads["numba", False, 0]
+    assert torch.equal(exact_nb, grads["numba", True, 1])
+    assert torch.equal(exact_nb[bad], gauss_newton[bad])
+    assert not bool((exact_nb[~bad] == gauss_newton[~bad]).any())  # the curvature counts
+    ref = grads["torch", True, 0]
+    assert ((exact_nb - ref).abs().max() / ref.abs().max()).item() <= 1e-10
