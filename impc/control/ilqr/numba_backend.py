@@ -13,9 +13,10 @@ batch equals it solved alone, bit for bit, on any thread.
 Where it differs from the torch solver (never in converged operation) is listed once, in
 :data:`impc.control.ilqr.backend.DIFFERENCES`.
 
-Only the solve phase lives here; after it ``ImplicitMPC`` differentiates by the numba
-adjoint of :mod:`.numba_adjoint` (the torch one of :mod:`impc.control.gradients` is its
-reference).
+Only the solve phase lives here (its arguments are packed by :mod:`.numba_pack`); after it
+``ImplicitMPC`` differentiates by the numba adjoint of :mod:`.numba_adjoint` (the torch one
+of :mod:`impc.control.gradients` is its reference), from the arrays :func:`run_kernel`
+returns.
 """
 
 from __future__ import annotations
