@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 import torch
 
@@ -50,6 +51,10 @@ def test_the_solves_last_linearisation_gives_the_adjoints_own_bits(
         for a, b in zip(handed, again, strict=True):
             assert torch.equal(a.nan_to_num(), b.nan_to_num())
             assert torch.equal(a.isnan(), b.isnan())
+        # the handed linearisation is what the adjoint reads where fresh, and only there
+        blank = Solved(packed, kernel._replace(Fxv=np.zeros_like(kernel.Fxv)))
+        read = not torch.equal(adjoint_arrays(*args, blank)[2], again[2])
+        assert read == (max_iterations == 50)
     assert run_kernel(packed)[1].Fxv.shape[0] == 0  # nothing kept unless asked
 
 
