@@ -10,6 +10,9 @@ Run: ``python benchmarks/fallback_bench.py [--model datasets/models/imu_plus]``.
 
 from __future__ import annotations
 
+# first: `import impc` sets the code-path pins (impc/runtime.py) before numpy, torch and
+# numba load, so the benchmark runs the code the pipeline runs
+import impc  # noqa: F401  isort: skip
 import argparse
 import datetime as dt
 import os

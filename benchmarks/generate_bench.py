@@ -7,6 +7,9 @@ flights from 15°, at B = 1 and B = 64 flights per batch, plus the cost of loggi
 
 from __future__ import annotations
 
+# first: `import impc` sets the code-path pins (impc/runtime.py) before numpy, torch and
+# numba load, so the benchmark runs the code the pipeline runs
+import impc  # noqa: F401  isort: skip
 import datetime as dt
 import os
 import platform

@@ -21,6 +21,9 @@ Run: ``python benchmarks/mpc_bench.py`` (``--quick`` for a smoke run).
 
 from __future__ import annotations
 
+# first: `import impc` sets the code-path pins (impc/runtime.py) before numpy, torch and
+# numba load, so the benchmark runs the code the pipeline runs
+import impc  # noqa: F401  isort: skip
 import argparse
 import datetime
 import math

@@ -11,6 +11,9 @@ Run: ``python benchmarks/rotorpy_bench.py [--seconds 0.5]``.
 
 from __future__ import annotations
 
+# first: `import impc` sets the code-path pins (impc/runtime.py) before numpy, torch and
+# numba load, so the benchmark runs the code the pipeline runs
+import impc  # noqa: F401  isort: skip
 import argparse
 import datetime as dt
 import os

@@ -12,6 +12,9 @@ flight-seconds per wall second at B = 256.
 
 from __future__ import annotations
 
+# first: `import impc` sets the code-path pins (impc/runtime.py) before numpy, torch and
+# numba load, so the benchmark runs the code the pipeline runs
+import impc  # noqa: F401  isort: skip
 import datetime as dt
 import os
 import platform

@@ -16,6 +16,9 @@ Usage: ``python benchmarks/start_bias_floor.py [SIM_DIR]``; docs/TRAINING.md quo
 
 from __future__ import annotations
 
+# first: `import impc` sets the code-path pins (impc/runtime.py) before numpy, torch and
+# numba load, so the benchmark runs the code the pipeline runs
+import impc  # noqa: F401  isort: skip
 import sys
 from pathlib import Path
 

@@ -10,6 +10,9 @@ every later round stays within it. Prints the machine and date first. Uses 2 thr
 
 from __future__ import annotations
 
+# first: `import impc` sets the code-path pins (impc/runtime.py) before numpy, torch and
+# numba load, so the benchmark runs the code the pipeline runs
+import impc  # noqa: F401  isort: skip
 import argparse
 import datetime
 import os

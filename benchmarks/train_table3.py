@@ -20,6 +20,9 @@ Prints the machine and date first; 1 thread.
 
 from __future__ import annotations
 
+# first: `import impc` sets the code-path pins (impc/runtime.py) before numpy, torch and
+# numba load, so the benchmark runs the code the pipeline runs
+import impc  # noqa: F401  isort: skip
 import argparse
 import datetime
 import os

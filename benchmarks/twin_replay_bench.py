@@ -21,6 +21,9 @@ Usage: ``python benchmarks/twin_replay_bench.py [REAL_DIR [PNG]]``
 
 from __future__ import annotations
 
+# first: `import impc` sets the code-path pins (impc/runtime.py) before numpy, torch and
+# numba load, so the benchmark runs the code the pipeline runs
+import impc  # noqa: F401  isort: skip
 import platform
 import sys
 import time
