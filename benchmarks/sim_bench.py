@@ -8,6 +8,10 @@ IMU and an SE(3) hover controller, in the same run.
 
 Run: ``python benchmarks/sim_bench.py``. Goals: ≥ 20× real time at B = 1 and ≥ 2,000
 flight-seconds per wall second at B = 256.
+
+``--span``: instead, the simulator's control step with the truth physics
+(``rigid_body.step_span``) on one thread vs on numba's threads, by batch size: where
+``rigid_body.PARALLEL_MIN_FLIGHTS`` should sit.
 """
 
 from __future__ import annotations
@@ -15,6 +19,7 @@ from __future__ import annotations
 # first: `import impc` sets the code-path pins (impc/runtime.py) before numpy, torch and
 # numba load, so the benchmark runs the code the pipeline runs
 import impc  # noqa: F401  isort: skip
+import argparse
 import datetime as dt
 import os
 import platform
@@ -66,8 +71,54 @@ def rotorpy_peer(duration_s: float) -> float:
     return duration_s / (time.perf_counter() - t0)
 
 
+def span_table(batches: tuple[int, ...] = (1, 4, 8, 16, 24, 32, 64, 128, 256)) -> None:
+    """ms per simulator control step (:meth:`Simulator.step`, hover, the estimator between),
+    the physics on one thread vs on numba's threads, by batch size.
+
+    In the loop, as in every stage, other work runs between two physics calls, so numba's
+    pool has gone to sleep and each parallel call pays its wake-up: a tight loop of
+    back-to-back kernel calls would hide that. Best of two alternated 1 s flights per driver.
+    """
+    import numba
+
+    from impc.sim import rigid_body as rb
+
+    vehicle = VehicleParams()
+    sc = Scenario(name="bench", duration_s=1.0, initial_euler_deg=(10.0, 10.0, 10.0))
+    print(f"numba threads {numba.get_num_threads()}, layer {numba.threading_layer()}; "
+          f"PARALLEL_MIN_FLIGHTS = {rb.PARALLEL_MIN_FLIGHTS}")  # fmt: skip
+    print("| B | one thread ms / step | numba threads ms / step | threads / one |")
+    print("|---|---|---|---|")
+    default = rb.PARALLEL_MIN_FLIGHTS
+    try:
+        for B in batches:
+            hover = np.tile([vehicle.hover_thrust_n, 0.0, 0.0, 0.0], (B, 1))
+            best: dict[str, float] = {}
+            for rep in range(3):  # the first compiles / loads both drivers: untimed
+                for name, threshold in (("one", 10**9), ("threads", 1)):
+                    rb.PARALLEL_MIN_FLIGHTS = threshold
+                    sim = Simulator([FlightSpec(sc, i) for i in range(B)], vehicle)
+                    steps, t0 = 0, time.perf_counter()
+                    while not sim.done:
+                        sim.estimate()
+                        sim.step(hover)
+                        steps += 1
+                    ms = (time.perf_counter() - t0) / steps * 1e3
+                    if rep:
+                        best[name] = min(best.get(name, ms), ms)
+            print(f"| {B} | {best['one']:.3f} | {best['threads']:.3f} | "
+                  f"{best['threads'] / best['one']:.2f} |")  # fmt: skip
+    finally:
+        rb.PARALLEL_MIN_FLIGHTS = default
+
+
 def main() -> None:
     """Print the comparison table."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--span", action="store_true", help="step_span serial vs parallel only")
+    if ap.parse_args().span:
+        span_table()
+        return
     torch.set_num_threads(2)
     print(f"machine: {platform.platform()}, {platform.processor() or platform.machine()}, "
           f"{os.cpu_count()} CPUs; python {platform.python_version()}; "

@@ -106,7 +106,101 @@ def _rk4(
         s[i] = s[i] / n
 
 
+@njit(cache=True)
+def _step_flight(
+    b: int,
+    state: F64, u: F64, step0: int, n_steps: int, dt: float, mass: float, J: F64, Jinv: F64,
+    g: float, drag_gain: float, cop: F64, wind_w: F64, wind_on: F64, still_air_drag: bool,
+    u_noise: F64, w_noise: F64, alive: npt.NDArray[np.bool_], rec_every: int, rec_state: F64,
+    rec_force_b: F64, rec_dist: F64,
+) -> None:  # fmt: skip
+    """Flight ``b`` of :func:`step_span`: the same arithmetic whichever driver runs it."""
+    ua = np.empty(4)
+    wind = np.empty(3)
+    dist = np.empty(6)
+    zero = np.zeros(3)
+    scratch = np.empty((6, STATE_SIZE))
+    ds = np.empty(STATE_SIZE)
+    s = state[b]
+    if not alive[b]:
+        for j in range(rec_state.shape[1]):
+            rec_state[b, j] = s
+            rec_force_b[b, j] = 0.0
+            rec_dist[b, j] = 0.0
+        return
+    for k in range(n_steps):
+        t = (step0 + k) * dt
+        active = wind_on[b, 0] <= t < wind_on[b, 1]
+        for i in range(3):
+            wind[i] = wind_w[b, i] if active else 0.0
+        gain = drag_gain if (active or still_air_drag) else 0.0
+        for i in range(4):
+            ua[i] = u[b, i] + u_noise[b, k, i]
+        _rk4(s, ua, dt, mass, J, Jinv, g, gain, cop, wind, w_noise[b, k], dist, scratch)
+        if (k + 1) % rec_every == 0:
+            j = (k + 1) // rec_every - 1
+            _derivative(s, ua, mass, J, Jinv, g, gain, cop, wind, zero, ds, dist)
+            qw, qx, qy, qz = s[6], s[7], s[8], s[9]
+            # specific force = R^T (a + g z_W)
+            ax, ay, az = ds[3], ds[4], ds[5] + g
+            rec_force_b[b, j, 0] = (
+                (1 - 2 * (qy * qy + qz * qz)) * ax
+                + 2 * (qx * qy + qw * qz) * ay
+                + 2 * (qx * qz - qw * qy) * az
+            )
+            rec_force_b[b, j, 1] = (
+                2 * (qx * qy - qw * qz) * ax
+                + (1 - 2 * (qx * qx + qz * qz)) * ay
+                + 2 * (qy * qz + qw * qx) * az
+            )
+            rec_force_b[b, j, 2] = (
+                2 * (qx * qz + qw * qy) * ax
+                + 2 * (qy * qz - qw * qx) * ay
+                + (1 - 2 * (qx * qx + qy * qy)) * az
+            )
+            for i in range(STATE_SIZE):
+                rec_state[b, j, i] = s[i]
+            for i in range(6):
+                rec_dist[b, j, i] = dist[i]
+
+
+@njit(cache=True)
+def _span_serial(
+    state: F64, u: F64, step0: int, n_steps: int, dt: float, mass: float, J: F64, Jinv: F64,
+    g: float, drag_gain: float, cop: F64, wind_w: F64, wind_on: F64, still_air_drag: bool,
+    u_noise: F64, w_noise: F64, alive: npt.NDArray[np.bool_], rec_every: int, rec_state: F64,
+    rec_force_b: F64, rec_dist: F64,
+) -> None:  # fmt: skip
+    for b in range(state.shape[0]):
+        _step_flight(
+            b, state, u, step0, n_steps, dt, mass, J, Jinv, g, drag_gain, cop, wind_w, wind_on,
+            still_air_drag, u_noise, w_noise, alive, rec_every, rec_state, rec_force_b, rec_dist,
+        )  # fmt: skip
+
+
 @njit(cache=True, parallel=True)
+def _span_parallel(
+    state: F64, u: F64, step0: int, n_steps: int, dt: float, mass: float, J: F64, Jinv: F64,
+    g: float, drag_gain: float, cop: F64, wind_w: F64, wind_on: F64, still_air_drag: bool,
+    u_noise: F64, w_noise: F64, alive: npt.NDArray[np.bool_], rec_every: int, rec_state: F64,
+    rec_force_b: F64, rec_dist: F64,
+) -> None:  # fmt: skip
+    for b in prange(state.shape[0]):
+        _step_flight(
+            b, state, u, step0, n_steps, dt, mass, J, Jinv, g, drag_gain, cop, wind_w, wind_on,
+            still_air_drag, u_noise, w_noise, alive, rec_every, rec_state, rec_force_b, rec_dist,
+        )  # fmt: skip
+
+
+#: Flights from which :func:`step_span` runs on numba's threads. Below it one thread is
+#: faster: between two calls the pool falls asleep, and waking it costs more than it saves on
+#: a few flights (a flight's control period, 20 physics steps, is ~8 µs of arithmetic). In
+#: the simulator loop on 2 cores one thread took 0.42 against 0.60 ms per step at 16
+#: flights, about the same at 24–32, and was slower from 48 (``benchmarks/sim_bench.py
+#: --span``, benchmarks/RESULTS.md).
+PARALLEL_MIN_FLIGHTS = 32
+
+
 def step_span(
     state: F64, u: F64, step0: int, n_steps: int, dt: float, mass: float, J: F64, Jinv: F64,
     g: float, drag_gain: float, cop: F64, wind_w: F64, wind_on: F64, still_air_drag: bool,
@@ -134,55 +228,11 @@ def step_span(
         rec_force_b: (B, n_rec, 3) specific force in B at each recorded instant, m/s².
         rec_dist: (B, n_rec, 6) wind force (W) and torque (B) at each recorded instant.
     """
-    B = state.shape[0]
-    for b in prange(B):
-        ua = np.empty(4)
-        wind = np.empty(3)
-        dist = np.empty(6)
-        zero = np.zeros(3)
-        scratch = np.empty((6, STATE_SIZE))
-        ds = np.empty(STATE_SIZE)
-        s = state[b]
-        if not alive[b]:
-            for j in range(rec_state.shape[1]):
-                rec_state[b, j] = s
-                rec_force_b[b, j] = 0.0
-                rec_dist[b, j] = 0.0
-            continue
-        for k in range(n_steps):
-            t = (step0 + k) * dt
-            active = wind_on[b, 0] <= t < wind_on[b, 1]
-            for i in range(3):
-                wind[i] = wind_w[b, i] if active else 0.0
-            gain = drag_gain if (active or still_air_drag) else 0.0
-            for i in range(4):
-                ua[i] = u[b, i] + u_noise[b, k, i]
-            _rk4(s, ua, dt, mass, J, Jinv, g, gain, cop, wind, w_noise[b, k], dist, scratch)
-            if (k + 1) % rec_every == 0:
-                j = (k + 1) // rec_every - 1
-                _derivative(s, ua, mass, J, Jinv, g, gain, cop, wind, zero, ds, dist)
-                qw, qx, qy, qz = s[6], s[7], s[8], s[9]
-                # specific force = R^T (a + g z_W)
-                ax, ay, az = ds[3], ds[4], ds[5] + g
-                rec_force_b[b, j, 0] = (
-                    (1 - 2 * (qy * qy + qz * qz)) * ax
-                    + 2 * (qx * qy + qw * qz) * ay
-                    + 2 * (qx * qz - qw * qy) * az
-                )
-                rec_force_b[b, j, 1] = (
-                    2 * (qx * qy - qw * qz) * ax
-                    + (1 - 2 * (qx * qx + qz * qz)) * ay
-                    + 2 * (qy * qz + qw * qx) * az
-                )
-                rec_force_b[b, j, 2] = (
-                    2 * (qx * qz + qw * qy) * ax
-                    + 2 * (qy * qz - qw * qx) * ay
-                    + (1 - 2 * (qx * qx + qy * qy)) * az
-                )
-                for i in range(STATE_SIZE):
-                    rec_state[b, j, i] = s[i]
-                for i in range(6):
-                    rec_dist[b, j, i] = dist[i]
+    kernel = _span_parallel if state.shape[0] >= PARALLEL_MIN_FLIGHTS else _span_serial
+    kernel(
+        state, u, step0, n_steps, dt, mass, J, Jinv, g, drag_gain, cop, wind_w, wind_on,
+        still_air_drag, u_noise, w_noise, alive, rec_every, rec_state, rec_force_b, rec_dist,
+    )  # fmt: skip
 
 
-__all__ = ["STATE_SIZE", "step_span"]
+__all__ = ["PARALLEL_MIN_FLIGHTS", "STATE_SIZE", "step_span"]

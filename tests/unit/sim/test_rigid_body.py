@@ -136,3 +136,36 @@ def test_drag_outside_the_gust_window_only_with_still_air_drag(still_air: bool) 
     else:
         assert np.all(dist[0, -1] == 0.0)
         assert v == 2.0
+
+
+def test_serial_and_parallel_drivers_give_the_same_bits() -> None:
+    """step_span runs small batches on one thread and large ones on numba's threads; a
+    flight's bytes must not depend on which (noise, wind, drag and a lost flight included)."""
+    from impc.sim.rigid_body import _span_parallel, _span_serial
+
+    rng = np.random.default_rng(3)
+    B, n = 30, 20
+    state = np.zeros((B, STATE_SIZE))
+    q = rng.standard_normal((B, 4))
+    state[:, 6:10] = q / np.linalg.norm(q, axis=1, keepdims=True)
+    state[:, 0:6] = rng.standard_normal((B, 6))
+    state[:, 10:13] = 0.5 * rng.standard_normal((B, 3))
+    u = np.column_stack((1.5 * G + rng.standard_normal(B), 0.1 * rng.standard_normal((B, 3))))
+    alive = np.ones(B, dtype=np.bool_)
+    alive[7] = False
+    window = np.column_stack((rng.uniform(0.0, 0.01, B), rng.uniform(0.01, 0.03, B)))
+    args = (
+        0, n, 1e-3, 1.5, IRIS_J, np.linalg.inv(IRIS_J), G, 0.02, np.array([0.0, 0.0, 0.05]),
+        5.0 * rng.standard_normal((B, 3)), window, False, 0.1 * rng.standard_normal((B, n, 4)),
+        rng.standard_normal((B, n, 3)), alive, 5,
+    )  # fmt: skip
+    outs = []
+    for kernel in (_span_serial, _span_parallel):
+        s = state.copy()
+        rec = (np.empty((B, n // 5, STATE_SIZE)), np.empty((B, n // 5, 3)), np.empty((B, n // 5, 6)))
+        kernel(s, u, *args, *rec)
+        outs.append((s, *rec))
+    for a, b in zip(*outs, strict=True):
+        assert a.tobytes() == b.tobytes()
+    assert not np.array_equal(outs[0][0], state)  # it moved (the comparison is not vacuous)
+    assert np.array_equal(outs[0][0][7], state[7])  # the lost flight is held
