@@ -89,3 +89,32 @@ def test_where_the_exact_hessian_is_indefinite_the_adjoint_is_gauss_newton(
     assert not bool((exact_nb[~bad] == gauss_newton[~bad]).any())  # the curvature counts
     ref = grads["torch", True, 0]
     assert ((exact_nb - ref).abs().max() / ref.abs().max()).item() <= 1e-10
+
+
+def test_where_even_gauss_newton_has_no_solution_the_gradient_is_nan(
+    vehicle: VehicleParams, truth: tuple[torch.Tensor, torch.Tensor]
+) -> None:
+    """The last fall-back: with control weights that make every adjoint Q_vv indefinite
+    (negative here, for problem 1 only), Gauss–Newton fails too; that problem's outputs are
+    NaN, never numbers read from gains left unwritten, and the other problems' are untouched."""
+    mpc = MPC(vehicle, MPCConfig(warm_start=False))
+    data, static, _ = mpc.prepare(_states(3, seed=5), *truth)
+    problem = compact_problem(data, static)
+    res, _ = run_kernel(pack(problem, mpc._initial_guess(data, static), ILQRConfig()))
+    g = torch.Generator().manual_seed(6)
+    gx = torch.randn(res.x.shape, generator=g, dtype=F64)
+    gv = torch.randn(res.v.shape, generator=g, dtype=F64)
+    N = problem.nu_ref.shape[0]
+    C = problem.C.expand(N, 3, 16, 16).clone()  # one weight per stage and problem
+    C[:, 1, 12:, 12:] = -C[:, 1, 12:, 12:] - 1e3 * torch.eye(4, dtype=F64)
+    broken = problem._replace(C=C)
+    for exact in (True, False):
+        args = (res.x, res.v, res.side, gx, gv, exact)
+        dnu, dlam, theta = adjoint_arrays(broken, *args)
+        good = adjoint_arrays(problem, *args)
+        assert bool(theta[1].isnan().all())
+        assert bool(dnu[1].isnan().all())
+        assert bool(dlam[1].isnan().all())
+        for a, b in zip((dnu, dlam, theta), good, strict=True):
+            assert torch.equal(a[[0, 2]], b[[0, 2]])  # the other problems are their own
+            assert bool(b.isfinite().all())
