@@ -62,7 +62,9 @@ def _integrate_block(
             for i in range(3):
                 for j in range(3):
                     Rn[i, j] = R[b, i, 0] * E[0, j] + R[b, i, 1] * E[1, j] + R[b, i, 2] * E[2, j]
-            R[b] = Rn
+            for i in range(3):  # element loops: a slice copy compiles numba's shape check
+                for j in range(3):
+                    R[b, i, j] = Rn[i, j]
             omega[b, 0], omega[b, 1], omega[b, 2] = gyro[b, k, 0], gyro[b, k, 1], gyro[b, k, 2]
 
 

@@ -124,7 +124,8 @@ def _step_flight(
     s = state[b]
     if not alive[b]:
         for j in range(rec_state.shape[1]):
-            rec_state[b, j] = s
+            for i in range(STATE_SIZE):
+                rec_state[b, j, i] = s[i]
             rec_force_b[b, j] = 0.0
             rec_dist[b, j] = 0.0
         return

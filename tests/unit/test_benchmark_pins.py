@@ -4,7 +4,8 @@ The pins of :mod:`impc.runtime` take effect only when ``import impc`` comes befo
 torch and numba load (numba reads its CPU target and cache folder at import). A benchmark
 that imported numba first timed kernels compiled for the host CPU (AVX-512 on a Zen 4 or 5)
 and cached them in the source tree, not the x86-64-v3 kernels the pipeline runs: so in every
-script that uses ``impc``, ``import impc`` is the first import after ``__future__``.
+script that uses ``impc``, ``import impc`` comes before any of those libraries (and before
+anything that loads them, such as matplotlib or scipy); the standard library may come first.
 """
 
 from __future__ import annotations
@@ -55,19 +56,20 @@ def pin_violation(source: str) -> str | None:
     if not uses_impc(tree):
         return None
     order = top_level_imports(tree)
-    first_pinned = next((n for n in order if n in PINNED), None)
-    if first_pinned is None:
-        return None
-    if order[0] != "impc":
-        return f"imports {order[0]} before impc (first pinned library: {first_pinned})"
+    impc_at = order.index("impc") if "impc" in order else len(order)
+    early = [n for n in order[:impc_at] if n in PINNED]
+    if early:
+        return f"imports {early[0]} before impc"
     return None
 
 
 def test_the_rule_flags_a_late_impc() -> None:
     late = "from __future__ import annotations\n\nimport numba\n\nfrom impc.control import MPC\n"
-    assert pin_violation(late) == "imports numba before impc (first pinned library: numba)"
-    early = "import impc  # noqa: F401\nimport numba\nfrom impc.control import MPC\n"
-    assert pin_violation(early) is None
+    assert pin_violation(late) == "imports numba before impc"
+    early = "import os\nimport impc  # noqa: F401\nimport numba\nfrom impc.control import MPC\n"
+    assert pin_violation(early) is None  # the standard library may come first
+    inside = "import torch\n\ndef f():\n    from impc.sim import fly\n"
+    assert pin_violation(inside) == "imports torch before impc"
     no_impc = "import numpy as np\n"  # a script that never runs the package is not bound
     assert pin_violation(no_impc) is None
 

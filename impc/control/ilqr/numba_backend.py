@@ -148,6 +148,14 @@ def linearise_path(
 
 
 @njit(cache=True, error_model="numpy")
+def _copy(src: F64, dst: F64) -> None:
+    """``dst[:, :] = src`` for two arrays of one shape, as plain element loops."""
+    for i in range(src.shape[0]):
+        for j in range(src.shape[1]):
+            dst[i, j] = src[i, j]
+
+
+@njit(cache=True, error_model="numpy")
 def _solve_one(
     x_init: F64, C: F64, c: F64, nu_ref: F64, C_N: F64, c_N: F64, x_ref_N: F64, mix: F64,
     lower: F64, upper: F64, body: Body, v_init: F64, params: Params,
@@ -216,15 +224,15 @@ def _solve_one(
                 if (cost - Ja >= armijo * expected) or (expected <= noise and Ja <= cost + noise):
                     accepted = True
                     break
-        if accepted:
-            x[:, :] = xa
-            v[:, :] = va
+        if accepted:  # element loops, not slice copies: numba would compile their shape check
+            _copy(xa, x)
+            _copy(va, v)
             cost = Ja
             reg = max(reg / factor, reg_min)
         else:
             reg = reg * factor
         active = reg <= reg_max
-        kw[:, :] = k
+        _copy(k, kw)
         use_warm = ok
     return cost, converged, it, fresh
 
