@@ -162,7 +162,8 @@ def test_serial_and_parallel_drivers_give_the_same_bits() -> None:
     outs = []
     for kernel in (_span_serial, _span_parallel):
         s = state.copy()
-        rec = (np.empty((B, n // 5, STATE_SIZE)), np.empty((B, n // 5, 3)), np.empty((B, n // 5, 6)))
+        n_rec = n // 5
+        rec = (np.empty((B, n_rec, STATE_SIZE)), np.empty((B, n_rec, 3)), np.empty((B, n_rec, 6)))
         kernel(s, u, *args, *rec)
         outs.append((s, *rec))
     for a, b in zip(*outs, strict=True):
