@@ -166,31 +166,17 @@ def _step_flight(
 
 
 @njit(cache=True)
-def _span_serial(
-    state: F64, u: F64, step0: int, n_steps: int, dt: float, mass: float, J: F64, Jinv: F64,
-    g: float, drag_gain: float, cop: F64, wind_w: F64, wind_on: F64, still_air_drag: bool,
-    u_noise: F64, w_noise: F64, alive: npt.NDArray[np.bool_], rec_every: int, rec_state: F64,
-    rec_force_b: F64, rec_dist: F64,
-) -> None:  # fmt: skip
-    for b in range(state.shape[0]):
-        _step_flight(
-            b, state, u, step0, n_steps, dt, mass, J, Jinv, g, drag_gain, cop, wind_w, wind_on,
-            still_air_drag, u_noise, w_noise, alive, rec_every, rec_state, rec_force_b, rec_dist,
-        )  # fmt: skip
+def _span_serial(args: tuple) -> None:  # type: ignore[type-arg]
+    """:func:`step_span`'s flights one after the other (``args``: its arguments, in order)."""
+    for b in range(args[0].shape[0]):
+        _step_flight(b, *args)
 
 
 @njit(cache=True, parallel=True)
-def _span_parallel(
-    state: F64, u: F64, step0: int, n_steps: int, dt: float, mass: float, J: F64, Jinv: F64,
-    g: float, drag_gain: float, cop: F64, wind_w: F64, wind_on: F64, still_air_drag: bool,
-    u_noise: F64, w_noise: F64, alive: npt.NDArray[np.bool_], rec_every: int, rec_state: F64,
-    rec_force_b: F64, rec_dist: F64,
-) -> None:  # fmt: skip
-    for b in prange(state.shape[0]):
-        _step_flight(
-            b, state, u, step0, n_steps, dt, mass, J, Jinv, g, drag_gain, cop, wind_w, wind_on,
-            still_air_drag, u_noise, w_noise, alive, rec_every, rec_state, rec_force_b, rec_dist,
-        )  # fmt: skip
+def _span_parallel(args: tuple) -> None:  # type: ignore[type-arg]
+    """:func:`step_span`'s flights on numba's threads (each thread whole flights)."""
+    for b in prange(args[0].shape[0]):
+        _step_flight(b, *args)
 
 
 #: Flights from which :func:`step_span` runs on numba's threads. Below it one thread is
@@ -230,10 +216,10 @@ def step_span(
         rec_dist: (B, n_rec, 6) wind force (W) and torque (B) at each recorded instant.
     """
     kernel = _span_parallel if state.shape[0] >= PARALLEL_MIN_FLIGHTS else _span_serial
-    kernel(
+    kernel((
         state, u, step0, n_steps, dt, mass, J, Jinv, g, drag_gain, cop, wind_w, wind_on,
         still_air_drag, u_noise, w_noise, alive, rec_every, rec_state, rec_force_b, rec_dist,
-    )  # fmt: skip
+    ))  # fmt: skip
 
 
 __all__ = ["PARALLEL_MIN_FLIGHTS", "STATE_SIZE", "step_span"]

@@ -164,7 +164,7 @@ def test_serial_and_parallel_drivers_give_the_same_bits() -> None:
         s = state.copy()
         n_rec = n // 5
         rec = (np.empty((B, n_rec, STATE_SIZE)), np.empty((B, n_rec, 3)), np.empty((B, n_rec, 6)))
-        kernel(s, u, *args, *rec)
+        kernel((s, u, *args, *rec))
         outs.append((s, *rec))
     for a, b in zip(*outs, strict=True):
         assert a.tobytes() == b.tobytes()
